@@ -1,0 +1,65 @@
+# meshloc — top-level entry points. `make help` lists them.
+#
+#   make deps    install every Debian package the build, tests and pipeline need
+#   make build   configure (Release, Ninja, ccache) and build everything
+#   make test    deps + build + test data + every test (CTest summary)
+#   make bench   build and run the benchmarks (prints tables)
+#   make format  reformat the sources with clang-format
+#   make install install libraries, headers, tools and the CMake package (PREFIX)
+
+BUILD_DIR ?= build
+BUILD_TYPE ?= Release
+PREFIX ?= /usr/local
+JOBS ?= $(shell nproc)
+CMAKE_FLAGS ?=
+
+SOURCE_DIRS := libmesh librender libloc tools tests bench
+FORMAT_FILES = $(shell git ls-files -- $(addsuffix /*.h,$(SOURCE_DIRS)) $(addsuffix /*.cc,$(SOURCE_DIRS)) 2>/dev/null)
+
+.PHONY: help deps configure build test test-data bench format format-check install clean
+
+help:
+	@echo "meshloc targets:"
+	@echo "  make deps          install the Debian packages meshloc needs (root or sudo; idempotent)"
+	@echo "  make build         configure and build libraries, tools, tests and benchmarks in $(BUILD_DIR)/"
+	@echo "  make test          deps + build + fetch test data + run every test (CTest summary)"
+	@echo "  make bench         run the benchmarks (PLY throughput, ...) and print their tables"
+	@echo "  make format        clang-format every source file in place"
+	@echo "  make format-check  fail if any source file is not clang-formatted"
+	@echo "  make install       install into PREFIX=$(PREFIX) (find_package(meshloc) works from there)"
+	@echo "  make clean         remove $(BUILD_DIR)/"
+
+deps:
+	@bash scripts/install_deps.sh
+
+$(BUILD_DIR)/build.ninja: CMakeLists.txt
+	cmake -S . -B $(BUILD_DIR) -G Ninja -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DCMAKE_INSTALL_PREFIX=$(PREFIX) $(CMAKE_FLAGS)
+
+configure: $(BUILD_DIR)/build.ninja
+
+build: configure
+	cmake --build $(BUILD_DIR) -j $(JOBS)
+
+test-data:
+	@bash scripts/fetch_test_data.sh $(BUILD_DIR)/testdata
+
+test: deps
+	$(MAKE) build
+	$(MAKE) test-data
+	$(MAKE) format-check
+	ctest --test-dir $(BUILD_DIR) --output-on-failure -j $(JOBS)
+
+bench: build
+	@bash scripts/run_benchmarks.sh $(BUILD_DIR)
+
+format:
+	clang-format -i $(FORMAT_FILES)
+
+format-check:
+	@clang-format --dry-run -Werror $(FORMAT_FILES) && echo "format-check: $(words $(FORMAT_FILES)) files clean"
+
+install: build
+	cmake --install $(BUILD_DIR)
+
+clean:
+	rm -rf $(BUILD_DIR)

@@ -1,0 +1,1 @@
+#include "libmesh/camera.h"

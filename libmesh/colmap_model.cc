@@ -1,0 +1,1 @@
+#include "libmesh/colmap_model.h"

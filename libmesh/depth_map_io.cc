@@ -1,0 +1,1 @@
+#include "libmesh/depth_map_io.h"

@@ -1,0 +1,1 @@
+#include "libmesh/draco_io.h"

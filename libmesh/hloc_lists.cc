@@ -1,0 +1,1 @@
+#include "libmesh/hloc_lists.h"

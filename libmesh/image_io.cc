@@ -1,0 +1,1 @@
+#include "libmesh/image_io.h"

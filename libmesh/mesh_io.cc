@@ -1,0 +1,1 @@
+#include "libmesh/mesh_io.h"

@@ -1,0 +1,1 @@
+#include "libmesh/obj_io.h"

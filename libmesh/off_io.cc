@@ -1,0 +1,1 @@
+#include "libmesh/off_io.h"

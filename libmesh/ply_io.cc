@@ -1,0 +1,1 @@
+#include "libmesh/ply_io.h"

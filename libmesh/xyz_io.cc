@@ -1,0 +1,1 @@
+#include "libmesh/xyz_io.h"

@@ -1,0 +1,1 @@
+# One executable per stage, each a thin main over one library call.
