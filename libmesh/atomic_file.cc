@@ -15,8 +15,8 @@ namespace {
 std::filesystem::path MakeTempPath(const std::filesystem::path& destination) {
   static std::atomic<uint64_t> counter{0};
   const std::filesystem::path folder = destination.parent_path();
-  const std::string name = "." + destination.stem().string() + ".tmp-" + std::to_string(::getpid()) +
-                           "-" + std::to_string(counter.fetch_add(1)) + destination.extension().string();
+  const std::string name = "." + destination.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                           std::to_string(counter.fetch_add(1)) + destination.extension().string();
   return folder / name;
 }
 

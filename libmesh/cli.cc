@@ -9,9 +9,12 @@
 
 namespace meshloc {
 
-std::string MeshlocVersion() { return kMeshlocVersion; }
+std::string MeshlocVersion() {
+  return kMeshlocVersion;
+}
 
-ToolCli::ToolCli(std::string name, std::string description) : name_(std::move(name)), app_(std::move(description), name_) {
+ToolCli::ToolCli(std::string name, std::string description)
+    : name_(std::move(name)), app_(std::move(description), name_) {
   app_.set_version_flag("--version", name_ + " (meshloc) " + MeshlocVersion());
   app_.add_flag("--quiet,-q", quiet_, "no progress bars, warnings and errors only");
   app_.add_option("--log_level", log_level_, "trace, debug, info, warn, error or off")->capture_default_str();

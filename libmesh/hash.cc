@@ -27,7 +27,9 @@ std::string ToHex(const XXH128_hash_t& h) {
 
 }  // namespace
 
-std::string HashBytes(std::string_view bytes) { return ToHex(XXH3_128bits(bytes.data(), bytes.size())); }
+std::string HashBytes(std::string_view bytes) {
+  return ToHex(XXH3_128bits(bytes.data(), bytes.size()));
+}
 
 std::string HashFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -53,12 +55,16 @@ Hasher::Hasher() : state_(XXH3_createState()) {
   XXH3_128bits_reset(static_cast<XXH3_state_t*>(state_));
 }
 
-Hasher::~Hasher() { XXH3_freeState(static_cast<XXH3_state_t*>(state_)); }
+Hasher::~Hasher() {
+  XXH3_freeState(static_cast<XXH3_state_t*>(state_));
+}
 
 void Hasher::Update(const void* data, size_t size) {
   XXH3_128bits_update(static_cast<XXH3_state_t*>(state_), data, size);
 }
 
-std::string Hasher::HexDigest() const { return ToHex(XXH3_128bits_digest(static_cast<XXH3_state_t*>(state_))); }
+std::string Hasher::HexDigest() const {
+  return ToHex(XXH3_128bits_digest(static_cast<XXH3_state_t*>(state_)));
+}
 
 }  // namespace meshloc

@@ -8,7 +8,9 @@
 
 namespace meshloc {
 
-void WriteJsonFile(const Json& value, const std::string& path) { WriteFileAtomic(path, value.dump(2) + "\n"); }
+void WriteJsonFile(const Json& value, const std::string& path) {
+  WriteFileAtomic(path, value.dump(2) + "\n");
+}
 
 Json ReadJsonFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -17,7 +17,9 @@ auto FindByName(Scalars& scalars, const std::string& name) -> decltype(&scalars.
   return nullptr;
 }
 
-void CheckScalars(const std::vector<NamedScalar>& scalars, size_t expected, const char* kind,
+void CheckScalars(const std::vector<NamedScalar>& scalars,
+                  size_t expected,
+                  const char* kind,
                   const std::string& source) {
   for (const auto& s : scalars) {
     if (s.values.size() != expected) {
@@ -32,7 +34,9 @@ void CheckScalars(const std::vector<NamedScalar>& scalars, size_t expected, cons
 const std::vector<float>* Mesh::FindVertexScalar(const std::string& name) const {
   return FindByName(vertex_scalars, name);
 }
-std::vector<float>* Mesh::FindVertexScalar(const std::string& name) { return FindByName(vertex_scalars, name); }
+std::vector<float>* Mesh::FindVertexScalar(const std::string& name) {
+  return FindByName(vertex_scalars, name);
+}
 const std::vector<float>* Mesh::FindFaceScalar(const std::string& name) const {
   return FindByName(face_scalars, name);
 }
@@ -82,9 +86,9 @@ void Mesh::Validate(const std::string& source) const {
   CheckScalars(vertex_scalars, nv, "vertex", source);
   CheckScalars(face_scalars, nf, "face", source);
   if (!wedge_uvs.empty() && wedge_uvs.size() != 3 * nf) {
-    throw Error({source, -1, "texture coordinates"},
-                "has " + std::to_string(wedge_uvs.size()) + " wedges, expected 3 per face (" +
-                    std::to_string(3 * nf) + ")");
+    throw Error(
+        {source, -1, "texture coordinates"},
+        "has " + std::to_string(wedge_uvs.size()) + " wedges, expected 3 per face (" + std::to_string(3 * nf) + ")");
   }
   if (!face_texture.empty()) {
     if (face_texture.size() != nf) {
@@ -94,9 +98,9 @@ void Mesh::Validate(const std::string& source) const {
     for (size_t f = 0; f < nf; ++f) {
       const int32_t t = face_texture[f];
       if (t < -1 || t >= static_cast<int32_t>(textures.size())) {
-        throw Error({source, -1, "face " + std::to_string(f)},
-                    "texture index " + std::to_string(t) + " out of range (" + std::to_string(textures.size()) +
-                        " textures)");
+        throw Error(
+            {source, -1, "face " + std::to_string(f)},
+            "texture index " + std::to_string(t) + " out of range (" + std::to_string(textures.size()) + " textures)");
       }
     }
   }

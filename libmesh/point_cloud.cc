@@ -86,8 +86,9 @@ void ReadVisibility(const std::string& path, int64_t num_points_expected, PointC
     throw Error({path, -1, "header"}, "file is truncated (no point count)");
   }
   if (num_points_expected >= 0 && num_points != static_cast<uint64_t>(num_points_expected)) {
-    throw Error({path, -1, "header"}, "lists " + std::to_string(num_points) + " points, the point cloud has " +
-                                          std::to_string(num_points_expected));
+    throw Error(
+        {path, -1, "header"},
+        "lists " + std::to_string(num_points) + " points, the point cloud has " + std::to_string(num_points_expected));
   }
   // Every point needs at least its 4-byte count: reject absurd counts before
   // allocating.

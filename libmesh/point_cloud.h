@@ -12,8 +12,8 @@ namespace meshloc::mesh {
 
 struct PointCloud {
   std::vector<Vec3f> positions;
-  std::vector<Vec3f> normals;  // empty or one per point
-  std::vector<Rgb8> colors;    // empty or one per point
+  std::vector<Vec3f> normals;        // empty or one per point
+  std::vector<Rgb8> colors;          // empty or one per point
   std::vector<NamedScalar> scalars;  // per-point floats, e.g. "confidence"
 
   // Visibility in compressed rows: the images that see point i are

@@ -14,7 +14,9 @@ ProgressReporter::ProgressReporter(uint64_t total, std::string title, bool quiet
       start_(std::chrono::steady_clock::now()),
       last_draw_(start_) {}
 
-ProgressReporter::~ProgressReporter() { Done(); }
+ProgressReporter::~ProgressReporter() {
+  Done();
+}
 
 void ProgressReporter::Update(uint64_t increment) {
   done_.fetch_add(increment, std::memory_order_relaxed);
@@ -55,9 +57,16 @@ void ProgressReporter::MaybeDraw(bool force) {
   const int filled = static_cast<int>(fraction * kWidth);
   const double elapsed = std::chrono::duration<double>(now - start_).count();
   const double eta = fraction > 0 ? elapsed * (1.0 - fraction) / fraction : 0.0;
-  std::fprintf(stderr, "\r%s [%.*s%*s] %3d%% (%.1fs, eta %.1fs)", title_.c_str(), filled,
-               "========================================", kWidth - filled, "", static_cast<int>(fraction * 100),
-               elapsed, eta);
+  std::fprintf(stderr,
+               "\r%s [%.*s%*s] %3d%% (%.1fs, eta %.1fs)",
+               title_.c_str(),
+               filled,
+               "========================================",
+               kWidth - filled,
+               "",
+               static_cast<int>(fraction * 100),
+               elapsed,
+               eta);
   std::fflush(stderr);
 }
 

@@ -26,8 +26,16 @@ Rigid3 Rigid3::Inverse() const {
 
 std::string Rigid3::ToString() const {
   char buf[256];
-  std::snprintf(buf, sizeof(buf), "%.17g %.17g %.17g %.17g %.17g %.17g %.17g", rotation.w(), rotation.x(),
-                rotation.y(), rotation.z(), translation.x(), translation.y(), translation.z());
+  std::snprintf(buf,
+                sizeof(buf),
+                "%.17g %.17g %.17g %.17g %.17g %.17g %.17g",
+                rotation.w(),
+                rotation.x(),
+                rotation.y(),
+                rotation.z(),
+                translation.x(),
+                translation.y(),
+                translation.z());
   return buf;
 }
 
