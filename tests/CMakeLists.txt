@@ -26,3 +26,8 @@ target_compile_definitions(meshloc_test_support PUBLIC
 meshloc_set_warnings(meshloc_test_support)
 
 add_subdirectory(libmesh)
+
+# find_package(meshloc) from an installed tree (tests/package).
+add_test(NAME package.find_package
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/check_package.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(package.find_package PROPERTIES TIMEOUT 600 PASS_REGULAR_EXPRESSION "package check: ok")
