@@ -57,6 +57,10 @@ Json ToolCli::EffectiveOptions() const {
   return Json{{"tool", name_}, {"version", MeshlocVersion()}, {"options", options}};
 }
 
+void WriteOptionsSidecar(const ToolCli& cli, const std::string& output_path) {
+  WriteJsonFile(cli.EffectiveOptions(), output_path + ".options.json");
+}
+
 int RunTool(const ToolCli& cli, const std::function<void()>& body) {
   try {
     body();

@@ -48,6 +48,10 @@ class ToolCli {
   std::string log_level_ = "info";
 };
 
+// Writes cli.EffectiveOptions() as `<output_path>.options.json` (atomically):
+// the sidecar that lets a result be traced to the options that made it.
+void WriteOptionsSidecar(const ToolCli& cli, const std::string& output_path);
+
 // Runs `body`; meshloc::Error and other exceptions become one line
 // "<tool>: error: <what>" on stderr and exit code 1.
 int RunTool(const ToolCli& cli, const std::function<void()>& body);

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "libmesh/error.h"
+#include "tests/support/test_support.h"
 
 namespace meshloc {
 namespace {
@@ -53,6 +54,19 @@ TEST(ToolCli, EffectiveOptionsIncludeDefaults) {
   EXPECT_EQ(effective["options"]["trim"], "10");
   EXPECT_EQ(effective["options"]["verbose_report"], false);
   EXPECT_FALSE(effective["options"].contains("help"));
+}
+
+TEST(ToolCli, OptionsSidecarSitsNextToTheOutput) {
+  testing::ScratchDir dir;
+  ToolCli cli("ml-foo", "Test tool.");
+  FooOptions options;
+  Bind(cli, options);
+  const char* argv[] = {"ml-foo", "--input", "a.ply", "--depth", "11"};
+  ASSERT_EQ(cli.Parse(5, argv), std::nullopt);
+  WriteOptionsSidecar(cli, dir.File("mesh.ply"));
+  const Json sidecar = ReadJsonFile(dir.File("mesh.ply.options.json"));
+  EXPECT_EQ(sidecar["options"]["depth"], "11");
+  EXPECT_EQ(sidecar, cli.EffectiveOptions());
 }
 
 TEST(ToolCli, HelpAndVersionExitZero) {
