@@ -17,7 +17,7 @@
 namespace meshloc::mesh {
 
 struct DepthMap {
-  Camera camera;            // width/height are the map's size
+  Camera camera;  // width/height are the map's size
   Rigid3 cam_from_world;
   std::string mesh_hash;
   std::string options_json;  // "{}" when none
