@@ -21,6 +21,7 @@ add_library(meshloc_mesh STATIC
   obj_io.cc
   off_io.cc
   ply_io.cc
+  ply_write.cc
   point_cloud.cc
   progress.cc
   rigid3.cc
