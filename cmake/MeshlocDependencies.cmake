@@ -1,7 +1,8 @@
-# Every third-party package meshloc builds against, all from Debian's archive
+# The third-party packages meshloc's libraries link, all from Debian's archive
 # (`make deps` installs them). Included by the top-level CMakeLists.txt and by
 # the installed meshlocConfig.cmake, so consumers of find_package(meshloc)
-# resolve the same imported targets.
+# resolve the same imported targets. Packages only the tests, benchmarks or
+# tools use are found where they are used, not here.
 include(CMakeFindDependencyMacro)
 
 macro(meshloc_find name)
@@ -21,9 +22,6 @@ meshloc_find(draco)
 meshloc_find(OpenImageIO)
 meshloc_find(OpenEXR 3)
 meshloc_find(embree 3)
-meshloc_find(OpenMesh)
-meshloc_find(CGAL)
-meshloc_find(HDF5 COMPONENTS C)
 
 find_package(PkgConfig REQUIRED)
 if(NOT TARGET PkgConfig::xxhash)

@@ -1,5 +1,5 @@
-// Mesh and point-cloud files by extension: .ply, .obj, .off, .drc (meshes);
-// .ply, .xyz, .pwn, .drc (point clouds).
+// Mesh and point-cloud files by extension (case-insensitive): .ply, .obj,
+// .off, .drc (meshes); .ply, .xyz, .pwn, .drc (point clouds).
 #pragma once
 
 #include <string>
@@ -11,15 +11,22 @@
 
 namespace meshloc::mesh {
 
+// Format options of the writers that have any; the others ignore them.
 struct MeshWriteOptions {
   PlyWriteOptions ply;
   DracoOptions draco;
 };
 
-// Throw meshloc::Error for an unknown extension, listing the supported ones.
+// Each throws meshloc::Error naming the file for an unknown extension,
+// listing the supported ones, and whatever the format's reader or writer
+// throws. Point clouds from .ply come from its vertex element
+// (ReadPlyPointCloud); writers are atomic.
 Mesh ReadMesh(const std::string& path);
 void WriteMesh(const Mesh& mesh, const std::string& path, const MeshWriteOptions& options = {});
 PointCloud ReadPointCloud(const std::string& path);
 void WritePointCloud(const PointCloud& cloud, const std::string& path, const MeshWriteOptions& options = {});
+
+// True for extensions that only hold point clouds (.xyz, .pwn).
+bool IsPointCloudOnlyExtension(const std::string& path);
 
 }  // namespace meshloc::mesh

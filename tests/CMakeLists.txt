@@ -1,4 +1,7 @@
 find_package(GTest REQUIRED)
+# Other producers of the formats we read: tests write files with them.
+find_package(OpenMesh REQUIRED)
+find_package(CGAL REQUIRED)
 include(GoogleTest)
 
 # meshloc_add_test(name SOURCES a_test.cc ... [LIBS ...]): one GoogleTest
@@ -26,6 +29,7 @@ target_compile_definitions(meshloc_test_support PUBLIC
 meshloc_set_warnings(meshloc_test_support)
 
 add_subdirectory(libmesh)
+add_subdirectory(tools)
 
 # find_package(meshloc) from an installed tree (tests/package).
 add_test(NAME package.find_package

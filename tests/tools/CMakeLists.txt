@@ -1,0 +1,3 @@
+# Tool tests: run the built executables on tiny inputs.
+meshloc_add_test(tools_test SOURCES ml_convert_test.cc LIBS meshloc::mesh)
+add_dependencies(tools_test ml-convert)
