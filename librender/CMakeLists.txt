@@ -1,8 +1,15 @@
-# meshloc::render — everything that casts rays (Embree scene, renderers,
-# bakers, sparse ray-cast queries, the render cache). Its sources arrive with
-# the render issue; until then the target only forwards meshloc::mesh so the
-# layer exists for the tools and the exported package.
-add_library(meshloc_render INTERFACE)
+# meshloc::render — everything that casts rays: the Embree scene, renderers,
+# the per-vertex AO baker, sparse ray-cast queries and the render cache.
+add_library(meshloc_render STATIC
+  ao_baker.cc
+  ray_queries.cc
+  render.cc
+  render_cache.cc
+  scene.cc
+  texture.cc
+)
 add_library(meshloc::render ALIAS meshloc_render)
-set_target_properties(meshloc_render PROPERTIES EXPORT_NAME render)
-target_link_libraries(meshloc_render INTERFACE meshloc_mesh embree)
+set_target_properties(meshloc_render PROPERTIES EXPORT_NAME render OUTPUT_NAME meshloc_render)
+# Embree's types appear in scene.h (RTCScene), so it is a public dependency.
+target_link_libraries(meshloc_render PUBLIC meshloc_mesh embree TBB::tbb)
+meshloc_set_warnings(meshloc_render)
