@@ -29,6 +29,7 @@ target_compile_definitions(meshloc_test_support PUBLIC
 meshloc_set_warnings(meshloc_test_support)
 
 add_subdirectory(libmesh)
+add_subdirectory(libloc)
 add_subdirectory(librender)
 add_subdirectory(tools)
 
