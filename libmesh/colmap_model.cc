@@ -1,29 +1,25 @@
 #include "libmesh/colmap_model.h"
 
-#include <charconv>
 #include <cmath>
-#include <cstring>
 #include <filesystem>
 #include <string_view>
 #include <system_error>
 
 #include "libmesh/atomic_file.h"
 #include "libmesh/error.h"
-#include "libmesh/io_helpers.h"
+#include "libmesh/io_internal.h"
 
 namespace meshloc::mesh {
 namespace {
 
-using internal::BinaryReader;
-using internal::ChunkedOutput;
-using internal::ElementName;
-using internal::IsSpace;
-using internal::LineFields;
-using internal::ParseNumber;
-using internal::PutBinary;
-using internal::PutInteger;
-using internal::Split;
-using internal::TextLineReader;
+using io::BinaryReader;
+using io::ChunkedWriter;
+using io::ElementName;
+using io::IsSpace;
+using io::LineFields;
+using io::ParseNumber;
+using io::Split;
+using io::TextLineReader;
 
 // Smallest possible record sizes in bytes, used to reject counts that cannot
 // fit in the rest of the file before anything is allocated for them.
@@ -439,63 +435,55 @@ void ValidateModel(const ColmapModel& model, const Sources& sources) {
 // ------------------------------------------------------------------- output
 
 // COLMAP writes doubles through a stream with precision(17), i.e. like
-// printf("%.17g"); std::to_chars with the same format and precision is
-// specified to produce the same characters, and is much faster.
-void PutDouble(std::string& out, double value) {
-  char text[32];
-  const auto result = std::to_chars(text, text + sizeof(text), value, std::chars_format::general, 17);
-  out.append(text, result.ptr);
-}
+// printf("%.17g").
+constexpr int kColmapPrecision = 17;
 
-void WriteCamerasBinary(const ColmapModel& model, ChunkedOutput* out) {
-  std::string& b = out->buffer();
-  PutBinary<uint64_t>(b, model.cameras.size());
+void WriteCamerasBinary(const ColmapModel& model, ChunkedWriter* out) {
+  ChunkedWriter& w = *out;
+  w.PutBinary<uint64_t>(model.cameras.size());
   for (const auto& [camera_id, camera] : model.cameras) {
-    PutBinary<uint32_t>(b, camera_id);
-    PutBinary<int32_t>(b, static_cast<int32_t>(camera.model));
-    PutBinary<uint64_t>(b, camera.width);
-    PutBinary<uint64_t>(b, camera.height);
-    for (const double param : camera.params) PutBinary<double>(b, param);
+    w.PutBinary<uint32_t>(camera_id);
+    w.PutBinary<int32_t>(static_cast<int32_t>(camera.model));
+    w.PutBinary<uint64_t>(camera.width);
+    w.PutBinary<uint64_t>(camera.height);
+    for (const double param : camera.params) w.PutBinary<double>(param);
   }
   out->Flush();
 }
 
-void WriteImagesBinary(const ColmapModel& model, ChunkedOutput* out) {
-  std::string& b = out->buffer();
-  PutBinary<uint64_t>(b, model.images.size());
+void WriteImagesBinary(const ColmapModel& model, ChunkedWriter* out) {
+  ChunkedWriter& w = *out;
+  w.PutBinary<uint64_t>(model.images.size());
   for (const auto& [image_id, image] : model.images) {
-    PutBinary<uint32_t>(b, image_id);
+    w.PutBinary<uint32_t>(image_id);
     const Eigen::Quaterniond q = NormalizeLikeColmap(image.cam_from_world.rotation);
-    for (const double value : {q.w(), q.x(), q.y(), q.z()}) PutBinary<double>(b, value);
-    for (int i = 0; i < 3; ++i) PutBinary<double>(b, image.cam_from_world.translation[i]);
-    PutBinary<uint32_t>(b, image.camera_id);
-    b.append(image.name.c_str(), image.name.size() + 1);
-    PutBinary<uint64_t>(b, image.points2D.size());
+    for (const double value : {q.w(), q.x(), q.y(), q.z()}) w.PutBinary<double>(value);
+    for (int i = 0; i < 3; ++i) w.PutBinary<double>(image.cam_from_world.translation[i]);
+    w.PutBinary<uint32_t>(image.camera_id);
+    w.Put(image.name).Put('\0');
+    w.PutBinary<uint64_t>(image.points2D.size());
     for (size_t i = 0; i < image.points2D.size(); ++i) {
-      PutBinary<double>(b, image.points2D[i].x());
-      PutBinary<double>(b, image.points2D[i].y());
-      PutBinary<uint64_t>(b, image.point3D_ids[i]);
-      out->MaybeFlush();
+      w.PutBinary<double>(image.points2D[i].x());
+      w.PutBinary<double>(image.points2D[i].y());
+      w.PutBinary<uint64_t>(image.point3D_ids[i]);
     }
-    out->MaybeFlush();
   }
   out->Flush();
 }
 
-void WritePoints3DBinary(const ColmapModel& model, ChunkedOutput* out) {
-  std::string& b = out->buffer();
-  PutBinary<uint64_t>(b, model.points3D.size());
+void WritePoints3DBinary(const ColmapModel& model, ChunkedWriter* out) {
+  ChunkedWriter& w = *out;
+  w.PutBinary<uint64_t>(model.points3D.size());
   for (const auto& [point3D_id, point] : model.points3D) {
-    PutBinary<uint64_t>(b, point3D_id);
-    for (int i = 0; i < 3; ++i) PutBinary<double>(b, point.xyz[i]);
-    for (const uint8_t channel : point.color) PutBinary<uint8_t>(b, channel);
-    PutBinary<double>(b, point.error);
-    PutBinary<uint64_t>(b, point.track.size());
+    w.PutBinary<uint64_t>(point3D_id);
+    for (int i = 0; i < 3; ++i) w.PutBinary<double>(point.xyz[i]);
+    for (const uint8_t channel : point.color) w.PutBinary<uint8_t>(channel);
+    w.PutBinary<double>(point.error);
+    w.PutBinary<uint64_t>(point.track.size());
     for (const TrackElement& element : point.track) {
-      PutBinary<uint32_t>(b, element.image_id);
-      PutBinary<uint32_t>(b, element.point2D_idx);
+      w.PutBinary<uint32_t>(element.image_id);
+      w.PutBinary<uint32_t>(element.point2D_idx);
     }
-    out->MaybeFlush();
   }
   out->Flush();
 }
@@ -508,107 +496,89 @@ double MeanOrZero(size_t total, size_t count) {
   return count == 0 ? 0.0 : static_cast<double>(total) / static_cast<double>(count);
 }
 
-void WriteCamerasText(const ColmapModel& model, ChunkedOutput* out) {
-  std::string& b = out->buffer();
-  b += "# Camera list with one line of data per camera:\n";
-  b += "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n";
-  b += "# Number of cameras: ";
-  PutInteger(b, model.cameras.size());
-  b += '\n';
+void WriteCamerasText(const ColmapModel& model, ChunkedWriter* out) {
+  ChunkedWriter& w = *out;
+  w.Put("# Camera list with one line of data per camera:\n")
+      .Put("#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n")
+      .Put("# Number of cameras: ")
+      .PutInt(model.cameras.size())
+      .Put('\n');
   for (const auto& [camera_id, camera] : model.cameras) {
-    PutInteger(b, camera_id);
-    b += ' ';
-    b += CameraModelToString(camera.model);
-    b += ' ';
-    PutInteger(b, camera.width);
-    b += ' ';
-    PutInteger(b, camera.height);
+    w.PutInt(camera_id)
+        .Put(' ')
+        .Put(CameraModelToString(camera.model))
+        .Put(' ')
+        .PutInt(camera.width)
+        .Put(' ')
+        .PutInt(camera.height);
     for (const double param : camera.params) {
-      b += ' ';
-      PutDouble(b, param);
+      w.Put(' ').Put(param, kColmapPrecision);
     }
-    b += '\n';
+    w.Put('\n');
   }
   out->Flush();
 }
 
-void WriteImagesText(const ColmapModel& model, ChunkedOutput* out) {
-  std::string& b = out->buffer();
-  b += "# Image list with two lines of data per image:\n";
-  b += "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n";
-  b += "#   POINTS2D[] as (X, Y, POINT3D_ID)\n";
-  b += "# Number of images: ";
-  PutInteger(b, model.images.size());
-  b += ", mean observations per image: ";
-  PutDouble(b, MeanOrZero(model.NumObservations(), model.images.size()));
-  b += '\n';
+void WriteImagesText(const ColmapModel& model, ChunkedWriter* out) {
+  ChunkedWriter& w = *out;
+  w.Put("# Image list with two lines of data per image:\n")
+      .Put("#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n")
+      .Put("#   POINTS2D[] as (X, Y, POINT3D_ID)\n")
+      .Put("# Number of images: ")
+      .PutInt(model.images.size())
+      .Put(", mean observations per image: ")
+      .Put(MeanOrZero(model.NumObservations(), model.images.size()), kColmapPrecision)
+      .Put('\n');
   for (const auto& [image_id, image] : model.images) {
-    PutInteger(b, image_id);
+    w.PutInt(image_id);
     const Eigen::Quaterniond q = NormalizeLikeColmap(image.cam_from_world.rotation);
     for (const double value : {q.w(), q.x(), q.y(), q.z()}) {
-      b += ' ';
-      PutDouble(b, value);
+      w.Put(' ').Put(value, kColmapPrecision);
     }
     for (int i = 0; i < 3; ++i) {
-      b += ' ';
-      PutDouble(b, image.cam_from_world.translation[i]);
+      w.Put(' ').Put(image.cam_from_world.translation[i], kColmapPrecision);
     }
-    b += ' ';
-    PutInteger(b, image.camera_id);
-    b += ' ';
-    b += image.name;
-    b += '\n';
+    w.Put(' ').PutInt(image.camera_id).Put(' ').Put(image.name).Put('\n');
     for (size_t i = 0; i < image.points2D.size(); ++i) {
-      if (i > 0) b += ' ';
-      PutDouble(b, image.points2D[i].x());
-      b += ' ';
-      PutDouble(b, image.points2D[i].y());
-      b += ' ';
+      if (i > 0) w.Put(' ');
+      w.Put(image.points2D[i].x(), kColmapPrecision).Put(' ').Put(image.points2D[i].y(), kColmapPrecision).Put(' ');
       if (image.point3D_ids[i] == kInvalidPoint3DId) {
-        b += "-1";
+        w.Put("-1");
       } else {
-        PutInteger(b, image.point3D_ids[i]);
+        w.PutInt(image.point3D_ids[i]);
       }
-      out->MaybeFlush();
     }
-    b += '\n';
-    out->MaybeFlush();
+    w.Put('\n');
   }
   out->Flush();
 }
 
-void WritePoints3DText(const ColmapModel& model, ChunkedOutput* out) {
-  std::string& b = out->buffer();
-  b += "# 3D point list with one line of data per point:\n";
-  b += "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)\n";
-  b += "# Number of points: ";
-  PutInteger(b, model.points3D.size());
-  b += ", mean track length: ";
-  PutDouble(b, MeanOrZero(model.NumObservations(), model.points3D.size()));
-  b += '\n';
+void WritePoints3DText(const ColmapModel& model, ChunkedWriter* out) {
+  ChunkedWriter& w = *out;
+  w.Put("# 3D point list with one line of data per point:\n")
+      .Put("#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)\n")
+      .Put("# Number of points: ")
+      .PutInt(model.points3D.size())
+      .Put(", mean track length: ")
+      .Put(MeanOrZero(model.NumObservations(), model.points3D.size()), kColmapPrecision)
+      .Put('\n');
   for (const auto& [point3D_id, point] : model.points3D) {
-    PutInteger(b, point3D_id);
+    w.PutInt(point3D_id);
     for (int i = 0; i < 3; ++i) {
-      b += ' ';
-      PutDouble(b, point.xyz[i]);
+      w.Put(' ').Put(point.xyz[i], kColmapPrecision);
     }
     for (const uint8_t channel : point.color) {
-      b += ' ';
-      PutInteger(b, static_cast<int>(channel));
+      w.Put(' ').PutInt(static_cast<int>(channel));
     }
-    b += ' ';
-    PutDouble(b, point.error);
+    w.Put(' ').Put(point.error, kColmapPrecision);
     // COLMAP writes "ERROR " and then the track without its trailing space,
     // so a point with an empty track ends in a space.
-    b += ' ';
+    w.Put(' ');
     for (size_t k = 0; k < point.track.size(); ++k) {
-      if (k > 0) b += ' ';
-      PutInteger(b, point.track[k].image_id);
-      b += ' ';
-      PutInteger(b, point.track[k].point2D_idx);
+      if (k > 0) w.Put(' ');
+      w.PutInt(point.track[k].image_id).Put(' ').PutInt(point.track[k].point2D_idx);
     }
-    b += '\n';
-    out->MaybeFlush();
+    w.Put('\n');
   }
   out->Flush();
 }
@@ -730,21 +700,24 @@ void WriteColmapModel(const ColmapModel& model, const std::string& folder, Colma
     }
   }
   // All three files are complete before any is renamed into place.
-  ChunkedOutput cameras(paths.cameras);
-  ChunkedOutput images(paths.images);
-  ChunkedOutput points3D(paths.points3D);
+  AtomicOutputFile cameras(paths.cameras);
+  AtomicOutputFile images(paths.images);
+  AtomicOutputFile points3D(paths.points3D);
+  ChunkedWriter cameras_out(cameras.stream());
+  ChunkedWriter images_out(images.stream());
+  ChunkedWriter points3D_out(points3D.stream());
   if (text) {
-    WriteCamerasText(model, &cameras);
-    WriteImagesText(model, &images);
-    WritePoints3DText(model, &points3D);
+    WriteCamerasText(model, &cameras_out);
+    WriteImagesText(model, &images_out);
+    WritePoints3DText(model, &points3D_out);
   } else {
-    WriteCamerasBinary(model, &cameras);
-    WriteImagesBinary(model, &images);
-    WritePoints3DBinary(model, &points3D);
+    WriteCamerasBinary(model, &cameras_out);
+    WriteImagesBinary(model, &images_out);
+    WritePoints3DBinary(model, &points3D_out);
   }
-  cameras.file().Commit();
-  images.file().Commit();
-  points3D.file().Commit();
+  cameras.Commit();
+  images.Commit();
+  points3D.Commit();
 }
 
 }  // namespace meshloc::mesh

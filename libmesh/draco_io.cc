@@ -14,7 +14,7 @@
 
 #include "libmesh/atomic_file.h"
 #include "libmesh/error.h"
-#include "libmesh/text_format.h"
+#include "libmesh/io_internal.h"
 
 namespace meshloc::mesh {
 namespace {
@@ -176,7 +176,7 @@ WedgePoints MakeWedgePoints(const Mesh& mesh) {
 // ------------------------------------------------------------- decode ----
 
 std::string ReadDracoFile(const std::string& path) {
-  std::string data = text::ReadWholeFile(path);
+  std::string data = io::ReadWholeFile(path);
   if (data.empty()) throw Error({path}, "file is empty (not a Draco file)");
   return data;
 }

@@ -7,14 +7,15 @@
 
 #include "libmesh/atomic_file.h"
 #include "libmesh/error.h"
-#include "libmesh/io_helpers.h"
+#include "libmesh/io_internal.h"
 
 namespace meshloc::mesh {
 namespace {
 
-using internal::IsSpace;
-using internal::LineFields;
-using internal::TextLineReader;
+using io::AppendNumber;
+using io::IsSpace;
+using io::LineFields;
+using io::TextLineReader;
 
 // Calls `handle(fields, where)` for every line that is neither blank nor a
 // '#' comment; `where` names the file and the line.
@@ -53,12 +54,6 @@ void CheckName(const std::string& name, const std::string& path, size_t index) {
   for (const char c : name) {
     ThrowUnless(!IsSpace(c), where, "the name '" + name + "' contains whitespace");
   }
-}
-
-void AppendShortest(std::string& out, double value) {
-  char text[32];
-  const auto result = std::to_chars(text, text + sizeof(text), value);
-  out.append(text, result.ptr);
 }
 
 std::string FormatNorm(double norm) {
@@ -177,7 +172,7 @@ void WritePoses(const std::vector<PoseEntry>& poses, const std::string& path) {
                                pose.translation.y(),
                                pose.translation.z()}) {
       out += ' ';
-      AppendShortest(out, value);
+      AppendNumber(&out, value);
     }
     out += '\n';
   }

@@ -1,9 +1,9 @@
 #include "libmesh/mesh_io.h"
 
-#include <cctype>
 #include <filesystem>
 
 #include "libmesh/error.h"
+#include "libmesh/io_internal.h"
 #include "libmesh/obj_io.h"
 #include "libmesh/off_io.h"
 #include "libmesh/xyz_io.h"
@@ -11,11 +11,7 @@
 namespace meshloc::mesh {
 namespace {
 
-std::string LowerExtension(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
+using io::LowerExtension;
 
 [[noreturn]] void ThrowUnknown(const std::string& path, const char* what, const char* supported) {
   const std::string ext = std::filesystem::path(path).extension().string();

@@ -11,13 +11,13 @@
 
 #include "libmesh/atomic_file.h"
 #include "libmesh/error.h"
-#include "libmesh/text_format.h"
+#include "libmesh/io_internal.h"
 
 namespace meshloc::mesh {
 namespace {
 
 namespace fs = std::filesystem;
-using text::Quote;
+using io::Quote;
 
 // ---------------------------------------------------------------- MTL ----
 
@@ -47,9 +47,9 @@ int MapOptionArgs(std::string_view option) {
 // The image path of a "map_Kd [options] path" statement: the options are
 // skipped, the rest of the line (which may contain spaces) is the path.
 std::string MapKdPath(std::string_view rest, const ErrorLocation& where) {
-  rest = text::Trim(rest);
+  rest = io::Trim(rest);
   while (!rest.empty() && rest.front() == '-') {
-    text::Tokenizer tokens(rest);
+    io::Tokenizer tokens(rest);
     std::string_view option;
     tokens.Next(&option);
     const int args = MapOptionArgs(option);
@@ -58,8 +58,8 @@ std::string MapKdPath(std::string_view rest, const ErrorLocation& where) {
     if (args == kVariable) {
       float number = 0.0f;
       for (int k = 0; k < 3; ++k) {
-        text::Tokenizer probe = tokens;
-        if (!probe.Next(&arg) || !text::ParseFloat(arg, &number)) break;
+        io::Tokenizer probe = tokens;
+        if (!probe.Next(&arg) || !io::ParseNumber(arg, &number)) break;
         tokens = probe;
       }
     } else {
@@ -97,16 +97,16 @@ void ReadMtl(const std::string& obj_path,
     return;
   }
   const std::string mtl = mtl_path.string();
-  const std::string data = text::ReadWholeFile(mtl);
+  const std::string data = io::ReadWholeFile(mtl);
   const fs::path mtl_folder = fs::path(mtl_relative).parent_path();
-  text::LineScanner lines(data);
+  io::LineScanner lines(data);
   std::string_view line;
   std::string current;
   bool have_current = false;
   while (lines.Next(&line)) {
-    line = text::Trim(line);
+    line = io::Trim(line);
     if (line.empty() || line.front() == '#') continue;
-    text::Tokenizer tokens(line);
+    io::Tokenizer tokens(line);
     std::string_view keyword;
     tokens.Next(&keyword);
     if (keyword == "newmtl") {
@@ -147,7 +147,7 @@ struct Corner {
 template <typename Where>
 uint32_t ResolveIndex(std::string_view token, size_t count, const char* what, const Where& where) {
   int64_t raw = 0;
-  if (!text::ParseInt(token, &raw)) throw Error(where(), std::string("malformed ") + what + " index " + Quote(token));
+  if (!io::ParseNumber(token, &raw)) throw Error(where(), std::string("malformed ") + what + " index " + Quote(token));
   const int64_t n = static_cast<int64_t>(count);
   const int64_t index = raw > 0 ? raw - 1 : n + raw;
   if (raw == 0 || index < 0 || index >= n) {
@@ -222,26 +222,26 @@ class ObjReader {
   explicit ObjReader(const std::string& path) : path_(path) {}
 
   Mesh Read() {
-    const std::string data = text::ReadWholeFile(path_);
+    const std::string data = io::ReadWholeFile(path_);
     mesh_.positions.reserve(data.size() / 40);
     mesh_.faces.reserve(data.size() / 40);
-    text::LineScanner lines(data);
+    io::LineScanner lines(data);
     std::string_view line;
     while (lines.Next(&line)) {
       line_ = lines.line_number();
-      line = text::Trim(line);
+      line = io::Trim(line);
       if (line.empty() || line.front() == '#') continue;
-      text::Tokenizer tokens(line);
+      io::Tokenizer tokens(line);
       std::string_view keyword;
       tokens.Next(&keyword);
       if (keyword == "v") {
-        ParseVertex(text::StripComment(tokens.Rest()));
+        ParseVertex(io::StripComment(tokens.Rest()));
       } else if (keyword == "vt") {
-        ParseTexcoord(text::StripComment(tokens.Rest()));
+        ParseTexcoord(io::StripComment(tokens.Rest()));
       } else if (keyword == "vn") {
-        ParseNormal(text::StripComment(tokens.Rest()));
+        ParseNormal(io::StripComment(tokens.Rest()));
       } else if (keyword == "f") {
-        ParseFace(text::StripComment(tokens.Rest()));
+        ParseFace(io::StripComment(tokens.Rest()));
       } else if (keyword == "mtllib") {
         ParseMtllib(tokens.Rest());
       } else if (keyword == "usemtl") {
@@ -261,12 +261,12 @@ class ObjReader {
   // Parses up to `max` numbers of the statement into `values`; returns the
   // count, throwing on a malformed or non-finite one or more than `max`.
   int ParseNumbers(std::string_view rest, float* values, int max, const char* kind, size_t index) {
-    text::Tokenizer tokens(rest);
+    io::Tokenizer tokens(rest);
     std::string_view token;
     int n = 0;
     while (tokens.Next(&token)) {
       if (n == max) throw Error(Where(kind, index), "more than " + std::to_string(max) + " numbers");
-      if (!text::ParseFloat(token, &values[n])) throw Error(Where(kind, index), "malformed number " + Quote(token));
+      if (!io::ParseNumber(token, &values[n])) throw Error(Where(kind, index), "malformed number " + Quote(token));
       if (!std::isfinite(values[n])) throw Error(Where(kind, index), "value " + Quote(token) + " is not finite");
       ++n;
     }
@@ -318,7 +318,7 @@ class ObjReader {
     const size_t index = num_polygons_++;
     const auto where = [&] { return Where("face", index); };
     corners_.clear();
-    text::Tokenizer tokens(rest);
+    io::Tokenizer tokens(rest);
     std::string_view token;
     while (tokens.Next(&token)) {
       // v, v/vt, v//vn or v/vt/vn.
@@ -377,7 +377,7 @@ class ObjReader {
       ReadMtl(path_, line_, std::string(rest), &materials_, &mesh_.textures);
       return;
     }
-    text::Tokenizer tokens(rest);
+    io::Tokenizer tokens(rest);
     std::string_view name;
     while (tokens.Next(&name)) ReadMtl(path_, line_, std::string(name), &materials_, &mesh_.textures);
   }
@@ -467,7 +467,7 @@ void WriteObjMesh(const Mesh& mesh, const std::string& path) {
   }
   if (textured) {
     mtl_out.emplace(mtl_path);
-    text::TextWriter m(mtl_out->stream());
+    io::ChunkedWriter m(mtl_out->stream());
     m.Put("# written by meshloc: one material per texture").EndLine();
     for (size_t t = 0; t < mesh.textures.size(); ++t) {
       m.Put("newmtl ").Put(MaterialName(static_cast<int32_t>(t))).EndLine();
@@ -478,7 +478,7 @@ void WriteObjMesh(const Mesh& mesh, const std::string& path) {
   }
 
   AtomicOutputFile out(path);
-  text::TextWriter w(out.stream());
+  io::ChunkedWriter w(out.stream());
   w.Put("# written by meshloc").EndLine();
   if (textured) w.Put("mtllib ").Put(mtl_path.filename().string()).EndLine();
   for (size_t i = 0; i < mesh.NumVertices(); ++i) {

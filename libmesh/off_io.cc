@@ -7,12 +7,12 @@
 
 #include "libmesh/atomic_file.h"
 #include "libmesh/error.h"
-#include "libmesh/text_format.h"
+#include "libmesh/io_internal.h"
 
 namespace meshloc::mesh {
 namespace {
 
-using text::Quote;
+using io::Quote;
 
 // Tokens of an OFF file with '#' comments removed. A record takes the tokens
 // it needs from as many lines as it takes; its optional trailing part (vertex
@@ -20,13 +20,13 @@ using text::Quote;
 // on.
 class OffTokens {
  public:
-  OffTokens(std::string_view text, const std::string& path) : lines_(text), tokens_({}), path_(path) {}
+  OffTokens(std::string_view text, const std::string& path) : lines_(text), tokens_(), path_(path) {}
 
   bool Next(std::string_view* token) {
     while (!tokens_.Next(token)) {
       std::string_view line;
       if (!lines_.Next(&line)) return false;
-      tokens_ = text::Tokenizer(text::StripComment(line));
+      tokens_ = io::Tokenizer(io::StripComment(line));
     }
     return true;
   }
@@ -35,7 +35,7 @@ class OffTokens {
     int n = 0;
     std::string_view token;
     while (n <= max && tokens_.Next(&token)) out[n++] = token;
-    tokens_ = text::Tokenizer({});
+    tokens_ = io::Tokenizer();
     return n;
   }
   int64_t line() const { return lines_.line_number(); }
@@ -52,8 +52,8 @@ class OffTokens {
   }
 
  private:
-  text::LineScanner lines_;
-  text::Tokenizer tokens_;
+  io::LineScanner lines_;
+  io::Tokenizer tokens_;
   const std::string& path_;
 };
 
@@ -88,7 +88,7 @@ OffVariant ParseKeyword(std::string_view keyword, const ErrorLocation& where) {
 template <typename Int>
 Int ParseCount(std::string_view token, const ErrorLocation& where, const char* what) {
   Int value = 0;
-  if (!text::ParseInt(token, &value) || value < 0) {
+  if (!io::ParseNumber(token, &value) || value < 0) {
     throw Error(where, std::string("expected the ") + what + " (a non-negative integer), found " + Quote(token));
   }
   return value;
@@ -144,7 +144,7 @@ class OffColors {
 
 float ParseCoordinate(std::string_view token, const ErrorLocation& where) {
   float value = 0.0f;
-  if (!text::ParseFloat(token, &value)) throw Error(where, "malformed number " + Quote(token));
+  if (!io::ParseNumber(token, &value)) throw Error(where, "malformed number " + Quote(token));
   if (!std::isfinite(value)) throw Error(where, "coordinate " + Quote(token) + " is not finite");
   return value;
 }
@@ -152,7 +152,7 @@ float ParseCoordinate(std::string_view token, const ErrorLocation& where) {
 }  // namespace
 
 Mesh ReadOffMesh(const std::string& path) {
-  const std::string data = text::ReadWholeFile(path);
+  const std::string data = io::ReadWholeFile(path);
   OffTokens tokens(data, path);
   std::string_view token;
   if (!tokens.Next(&token)) throw Error({path, tokens.line(), "header"}, "file is empty");
@@ -201,7 +201,7 @@ Mesh ReadOffMesh(const std::string& path) {
       bool float_notation = false;
       for (int k = 0; k < num_extra; ++k) {
         float c = 0.0f;
-        if (!text::ParseFloat(extra[k], &c))
+        if (!io::ParseNumber(extra[k], &c))
           throw Error(tokens.Where("vertex", i), "malformed color " + Quote(extra[k]));
         if (k < 3) rgb[k] = c;
         float_notation |= LooksLikeFloat(extra[k]);
@@ -218,7 +218,7 @@ Mesh ReadOffMesh(const std::string& path) {
   for (uint64_t f = 0; f < nf; ++f) {
     const std::string_view count_token = tokens.Require("face", f, "face");
     uint32_t count = 0;
-    if (!text::ParseInt(count_token, &count)) {
+    if (!io::ParseNumber(count_token, &count)) {
       throw Error(tokens.Where("face", f), "expected the corner count of the face, found " + Quote(count_token));
     }
     if (count < 3)
@@ -227,7 +227,7 @@ Mesh ReadOffMesh(const std::string& path) {
     for (uint32_t k = 0; k < count; ++k) {
       const std::string_view t = tokens.Require("face", f, "face's vertex indices");
       int64_t index = -1;
-      if (!text::ParseInt(t, &index)) throw Error(tokens.Where("face", f), "malformed vertex index " + Quote(t));
+      if (!io::ParseNumber(t, &index)) throw Error(tokens.Where("face", f), "malformed vertex index " + Quote(t));
       if (index < 0 || static_cast<uint64_t>(index) >= nv) {
         throw Error(tokens.Where("face", f),
                     "vertex index " + std::to_string(index) + " out of range (" + std::to_string(nv) + " vertices)");
@@ -245,7 +245,7 @@ Mesh ReadOffMesh(const std::string& path) {
     }
     for (int k = 0; k < num_extra; ++k) {
       float c = 0.0f;
-      if (!text::ParseFloat(extra[k], &c))
+      if (!io::ParseNumber(extra[k], &c))
         throw Error(tokens.Where("face", f), "malformed face color " + Quote(extra[k]));
     }
     for (uint32_t k = 1; k + 1 < count; ++k) mesh.faces.push_back({polygon[0], polygon[k], polygon[k + 1]});
@@ -264,7 +264,7 @@ Mesh ReadOffMesh(const std::string& path) {
 void WriteOffMesh(const Mesh& mesh, const std::string& path) {
   mesh.Validate(path);
   AtomicOutputFile out(path);
-  text::TextWriter w(out.stream());
+  io::ChunkedWriter w(out.stream());
   const bool colors = mesh.HasColors();
   const bool normals = mesh.HasNormals();
   w.Put(colors ? "C" : "").Put(normals ? "N" : "").Put("OFF").EndLine();

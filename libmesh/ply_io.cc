@@ -12,17 +12,21 @@
 #include <string_view>
 
 #include "libmesh/error.h"
+#include "libmesh/io_internal.h"
 #include "libmesh/ply_parse_internal.h"
 
 namespace meshloc::mesh {
 namespace {
 
+using io::FileReader;
+using io::IsBlank;
+using io::Load;
+using io::NeedsSwap;
+using io::ParseNumber;
+using io::Tokenizer;
+using io::TrimRight;
 using ply_internal::Info;
-using ply_internal::Load;
-using ply_internal::ParseNumber;
-using ply_internal::PlyFileReader;
 using ply_internal::PlyType;
-using ply_internal::Tokenizer;
 using ply_internal::VisitPlyType;
 
 // A header line longer than this is not a header (e.g. a binary file that
@@ -56,12 +60,7 @@ struct Header {
   int64_t num_lines = 0;
 };
 
-std::string_view TrimTrailingSpace(std::string_view s) {
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
-
-Header ParseHeader(PlyFileReader& in, const std::string& path) {
+Header ParseHeader(FileReader& in, const std::string& path) {
   Header header;
   bool has_format = false;
   int64_t line_number = 0;
@@ -71,7 +70,7 @@ Header ParseHeader(PlyFileReader& in, const std::string& path) {
     ++line_number;
     return in.ReadLine(&line, kMaxHeaderLineBytes, line_number);
   };
-  if (!next_line() || TrimTrailingSpace(line) != "ply") fail("not a PLY file (the first line is not 'ply')");
+  if (!next_line() || TrimRight(line) != "ply") fail("not a PLY file (the first line is not 'ply')");
   while (true) {
     if (!next_line()) fail("file ends before 'end_header'");
     Tokenizer tokens(line);
@@ -84,9 +83,7 @@ Header ParseHeader(PlyFileReader& in, const std::string& path) {
       header.comments.emplace_back(text);
       if (words.size() >= 3 && words[1] == "TextureFile") {
         const size_t at = line.find("TextureFile") + 11;
-        std::string_view rest = TrimTrailingSpace(line.substr(at));
-        while (!rest.empty() && (rest.front() == ' ' || rest.front() == '\t')) rest.remove_prefix(1);
-        header.textures.emplace_back(rest);
+        header.textures.emplace_back(io::Trim(line.substr(at)));
       }
     } else if (keyword == "obj_info") {
       continue;  // free-form producer information, like a comment
@@ -262,7 +259,7 @@ ElementPlan MakePlan(const ElementDecl& element, ElementKind kind, PlyFormat for
 
 struct ReadContext {
   const std::string& path;
-  PlyFileReader& in;
+  FileReader& in;
   bool ascii = false;
   int64_t line = 0;  // ASCII: 1-based number of the line being parsed
   const ElementDecl* element = nullptr;
@@ -290,15 +287,16 @@ class AsciiSource {
   double Real(PlyType type) {
     if (Info(type).is_integer) return static_cast<double>(Integer(type));
     const std::string_view token = Token(type);
-    double d = 0;
     if (type == PlyType::kFloat) {
       // Parsing as float (not double, then rounding) keeps every float that
       // a shortest-representation writer produced bit-exact.
       float f = 0;
-      if (ParseNumber(token, &f)) return f;
+      if (!ParseNumber(token, &f)) Bad(token, type);
+      return f;
     }
+    double d = 0;
     if (!ParseNumber(token, &d)) Bad(token, type);
-    return type == PlyType::kFloat ? static_cast<float>(d) : d;  // float under/overflow rounds
+    return d;
   }
   uint64_t Count(PlyType count_type, PlyType /*item_type*/) {
     const int64_t n = Integer(count_type);
@@ -509,7 +507,7 @@ void ReadAsciiElement(ReadContext& ctx, const ElementPlan& plan, const VertexArr
       if (!ctx.in.ReadLine(&line, kMaxDataLineBytes, ctx.line)) {
         ctx.Fail("file ends before this record (the header declares " + std::to_string(ctx.element->count) + ")");
       }
-    } while (line.find_first_not_of(" \t") == std::string_view::npos);
+    } while (IsBlank(line));
     AsciiSource src(ctx, line);
     if (plan.kind == ElementKind::kVertex) {
       ReadVertexRecord(src, ctx, plan, vertices);
@@ -667,7 +665,7 @@ void ReserveHuge(std::vector<T>* v, size_t n) {
 // Reads the vertex element into `vertices` and, when `mesh` is given, the
 // face element into mesh->faces and the face attributes.
 void ReadPly(const std::string& path, const VertexArrays& vertices, Mesh* mesh) {
-  PlyFileReader in(path);
+  FileReader in(path);
   const Header header = ParseHeader(in, path);
   std::vector<ElementPlan> plans;
   const ElementDecl* vertex = nullptr;
@@ -744,9 +742,9 @@ void ReadPly(const std::string& path, const VertexArrays& vertices, Mesh* mesh) 
     if (ascii) {
       ReadAsciiElement(ctx, plan, vertices, face_builder);
     } else if (header.format == PlyFormat::kBinaryLittleEndian) {
-      ReadBinaryElement<std::endian::native != std::endian::little>(ctx, plan, vertices, face_builder, mesh);
+      ReadBinaryElement<NeedsSwap(std::endian::little)>(ctx, plan, vertices, face_builder, mesh);
     } else {
-      ReadBinaryElement<std::endian::native != std::endian::big>(ctx, plan, vertices, face_builder, mesh);
+      ReadBinaryElement<NeedsSwap(std::endian::big)>(ctx, plan, vertices, face_builder, mesh);
     }
   }
   if (mesh != nullptr) {
@@ -776,7 +774,7 @@ PlyFormat PlyFormatFromString(const std::string& name) {
 }
 
 PlyHeader ReadPlyHeader(const std::string& path) {
-  PlyFileReader in(path);
+  FileReader in(path);
   const Header h = ParseHeader(in, path);
   PlyHeader out;
   out.format = h.format;

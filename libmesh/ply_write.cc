@@ -3,69 +3,31 @@
 // AtomicOutputFile's stream in multi-MB writes.
 #include <algorithm>
 #include <bit>
-#include <charconv>
-#include <cstring>
 #include <initializer_list>
 #include <limits>
-#include <ostream>
 #include <vector>
 
 #include "libmesh/atomic_file.h"
 #include "libmesh/error.h"
+#include "libmesh/io_internal.h"
 #include "libmesh/ply_io.h"
-#include "libmesh/ply_parse_internal.h"
 
 namespace meshloc::mesh {
 namespace {
 
-using ply_internal::Store;
+using io::ChunkedWriter;
+using io::Store;
 
-// Accumulates output in one large buffer and hands it to the stream in
-// multi-MB writes.
-class OutputBuffer {
- public:
-  explicit OutputBuffer(std::ostream& out) : out_(out), buffer_(size_t{64} << 10) {}
-  // Room for n bytes at the returned pointer; Commit(end) keeps them. The
-  // buffer grows to kFlushBytes (small files never allocate that much),
-  // then is written out whenever it is full.
-  char* Reserve(size_t n) {
-    if (used_ + n > buffer_.size()) {
-      if (buffer_.size() < kFlushBytes) {
-        buffer_.resize(std::min(kFlushBytes, 2 * buffer_.size()));
-      } else {
-        Flush();
-      }
-      if (used_ + n > buffer_.size()) buffer_.resize(used_ + n);
-    }
-    return buffer_.data() + used_;
-  }
-  void Commit(const char* end) { used_ = static_cast<size_t>(end - buffer_.data()); }
-  void Append(std::string_view s) {
-    char* p = Reserve(s.size());
-    std::memcpy(p, s.data(), s.size());
-    Commit(p + s.size());
-  }
-  void Flush() {
-    out_.write(buffer_.data(), static_cast<std::streamsize>(used_));
-    used_ = 0;
-  }
-
- private:
-  static constexpr size_t kFlushBytes = size_t{8} << 20;
-  std::ostream& out_;
-  std::vector<char> buffer_;
-  size_t used_ = 0;
-};
-
-// Longest value written in ASCII ("-1.17549435e-38", "-2147483648") plus a separator.
-constexpr size_t kMaxAsciiValue = 24;
+// Room for one ASCII value and its separator.
+constexpr size_t kMaxAsciiValue = io::kMaxNumberChars + 1;
 
 // Writes values in one of the three encodings; Put* return the new end.
 class RecordWriter {
  public:
   explicit RecordWriter(PlyFormat format)
       : ascii_(format == PlyFormat::kAscii),
-        swap_(!ascii_ && (format == PlyFormat::kBinaryLittleEndian) != (std::endian::native == std::endian::little)) {}
+        swap_(!ascii_ &&
+              io::NeedsSwap(format == PlyFormat::kBinaryLittleEndian ? std::endian::little : std::endian::big)) {}
   bool ascii() const { return ascii_; }
 
   template <typename T>
@@ -75,7 +37,7 @@ class RecordWriter {
       return p + sizeof(T);
     }
     // Shortest round-trip representation: reading it back gives the same float.
-    p = std::to_chars(p, p + kMaxAsciiValue, v).ptr;
+    p = io::ToChars(p, v);
     *p = ' ';
     return p + 1;
   }
@@ -148,7 +110,7 @@ std::string VertexHeader(const VertexColumns& v,
   return h;
 }
 
-void WriteVertices(const VertexColumns& v, const RecordWriter& w, OutputBuffer* out) {
+void WriteVertices(const VertexColumns& v, const RecordWriter& w, ChunkedWriter* out) {
   const size_t max_record = (3 + 3 + 3 + v.scalars.size()) * kMaxAsciiValue;
   const bool normals = !v.normals.empty();
   const bool colors = !v.colors.empty();
@@ -200,8 +162,8 @@ void WritePlyMesh(const Mesh& mesh, const std::string& path, const PlyWriteOptio
   header += "end_header\n";
 
   AtomicOutputFile file(path);
-  OutputBuffer out(file.stream());
-  out.Append(header);
+  ChunkedWriter out(file.stream());
+  out.Put(header);
   const RecordWriter w(options.format);
   WriteVertices(v, w, &out);
   const size_t max_record = (4 + 7 + 1 + mesh.face_scalars.size()) * kMaxAsciiValue;
@@ -229,8 +191,8 @@ void WritePlyPointCloud(const PointCloud& cloud, const std::string& path, const 
   const std::string header = VertexHeader(v, options, {}, path) + "end_header\n";
   cloud.Validate(path);
   AtomicOutputFile file(path);
-  OutputBuffer out(file.stream());
-  out.Append(header);
+  ChunkedWriter out(file.stream());
+  out.Put(header);
   WriteVertices(v, RecordWriter(options.format), &out);
   out.Flush();
   file.Commit();

@@ -1,20 +1,16 @@
 #include "libmesh/xyz_io.h"
 
-#include <cctype>
 #include <cmath>
-#include <filesystem>
 
 #include "libmesh/atomic_file.h"
 #include "libmesh/error.h"
-#include "libmesh/text_format.h"
+#include "libmesh/io_internal.h"
 
 namespace meshloc::mesh {
 namespace {
 
 bool IsPwn(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext == ".pwn";
+  return io::LowerExtension(path) == ".pwn";
 }
 
 }  // namespace
@@ -28,26 +24,26 @@ bool IsPwn(const std::string& path) {
 // count that does not match the points read (a truncated file): each would
 // otherwise be silently wrong.
 PointCloud ReadXyzPointCloud(const std::string& path) {
-  const std::string data = text::ReadWholeFile(path);
+  const std::string data = io::ReadWholeFile(path);
   const bool pwn = IsPwn(path);
   PointCloud cloud;
   cloud.positions.reserve(data.size() / 24);
-  text::LineScanner lines(data);
+  io::LineScanner lines(data);
   std::string_view line;
   int64_t declared_count = -1;
   int values_per_line = 0;  // 3 or 6, fixed by the first point line
   while (lines.Next(&line)) {
-    line = text::Trim(line);
+    line = io::Trim(line);
     if (line.empty() || line.front() == '#') continue;
     const int64_t line_number = lines.line_number();
-    text::Tokenizer tokens(line);
+    io::Tokenizer tokens(line);
     std::string_view token[7];
     int n = 0;
     while (n < 7 && tokens.Next(&token[n])) ++n;
     const auto where = [&] {
       return ErrorLocation{path, line_number, "point " + std::to_string(cloud.positions.size())};
     };
-    if (n == 1 && line_number == 1 && text::ParseInt(token[0], &declared_count) && declared_count >= 0) continue;
+    if (n == 1 && line_number == 1 && io::ParseNumber(token[0], &declared_count) && declared_count >= 0) continue;
     if (n != 3 && n != 6) {
       throw Error(where(),
                   "expected 3 (x y z) or 6 (x y z nx ny nz) numbers, found " +
@@ -62,11 +58,11 @@ PointCloud ReadXyzPointCloud(const std::string& path) {
     }
     float v[6];
     for (int k = 0; k < n; ++k) {
-      if (!text::ParseFloat(token[k], &v[k])) {
-        throw Error(where(), "malformed number " + text::Quote(token[k]));
+      if (!io::ParseNumber(token[k], &v[k])) {
+        throw Error(where(), "malformed number " + io::Quote(token[k]));
       }
       if (!std::isfinite(v[k])) {
-        throw Error(where(), "value " + text::Quote(token[k]) + " is not finite");
+        throw Error(where(), "value " + io::Quote(token[k]) + " is not finite");
       }
     }
     cloud.positions.emplace_back(v[0], v[1], v[2]);
@@ -87,7 +83,7 @@ void WriteXyzPointCloud(const PointCloud& cloud, const std::string& path) {
     throw Error({path}, "a .pwn file needs normals and the point cloud has none (write .xyz instead)");
   }
   AtomicOutputFile out(path);
-  text::TextWriter w(out.stream());
+  io::ChunkedWriter w(out.stream());
   for (size_t i = 0; i < cloud.NumPoints(); ++i) {
     const Vec3f& p = cloud.positions[i];
     w.Put(p.x()).Put(' ').Put(p.y()).Put(' ').Put(p.z());
