@@ -16,7 +16,7 @@ int main(int argc, char** argv) {
   meshloc::mesh::WritePlyMesh(mesh, argv[1]);
   const auto back = meshloc::mesh::ReadPlyMesh(argv[1]);
   const auto camera = meshloc::Camera::Create(meshloc::CameraModelId::kPinhole, 640, 480, {500, 500, 320, 240});
-  std::printf("%zu faces, hash %s, %s\n", back.NumFaces(), meshloc::HashFile(argv[1]).c_str(),
-              camera.ToString().c_str());
+  std::printf(
+      "%zu faces, hash %s, %s\n", back.NumFaces(), meshloc::HashFile(argv[1]).c_str(), camera.ToString().c_str());
   return back.NumFaces() == 1 ? 0 : 1;
 }
