@@ -5,17 +5,23 @@
 //
 //   pose_bench [--quick] [--n=N] [--outliers=R] [--setting=practical|paper]
 //              [--repeat=K] [--usac_default_only] [--ours_only] [--report]
+//              [--warm_heap]
 //
 // --n, --outliers and --setting keep only that size / outlier ratio /
 // setting; --repeat=K runs every correspondence set K times (steadier
 // medians); --usac_default_only runs meshloc against OpenCV USAC_DEFAULT
 // alone, --ours_only meshloc alone (for a profiler); --report prints
-// meshloc's RansacReport per call to stderr. Other arguments are ignored.
+// meshloc's RansacReport per call to stderr; --warm_heap stops glibc from
+// returning freed memory to the system (mallopt), so that no method pays page
+// faults for fresh arrays per call (by default OpenCV does and meshloc, which
+// keeps per-thread buffers, does not). Other arguments are ignored.
 // Methods take turns call by call so that they see the same machine load.
 //
 // Scene: PINHOLE 1000 x 800, f = 800 / 790 px; points at depths 2-20 units
 // uniform over the image; 1 px Gaussian keypoint noise; outliers get a random
 // 3D point from the inliers' bounding box; 6 px threshold; p = 0.9999.
+#include <malloc.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -133,6 +139,10 @@ int main(int argc, char** argv) {
     usac_default_only = usac_default_only || arg == "--usac_default_only";
     print_report = print_report || arg == "--report";
     ours_only = ours_only || arg == "--ours_only";
+    if (arg == "--warm_heap") {
+      mallopt(M_MMAP_THRESHOLD, 256 << 20);
+      mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    }
     if (arg.rfind("--repeat=", 0) == 0) repeat = std::max(1, std::atoi(arg.c_str() + 9));
     if (arg.rfind("--n=", 0) == 0) only_n = std::atoi(arg.c_str() + 4);
     if (arg.rfind("--outliers=", 0) == 0) only_outliers = std::atof(arg.c_str() + 11);

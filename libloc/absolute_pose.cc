@@ -35,6 +35,17 @@ constexpr double kInitialDelta = 0.01;
 constexpr double kMinEpsilon = 0.05;
 // Inliers of the final refinement's warm start (see EstimateAbsolutePose).
 constexpr size_t kFinalWarmStartPoints = 1000;
+// Paired window test: a hypothesis whose MSAC score over its first
+// kWindowPoints points (from its own random offset) is not below the best
+// model's score over the same points is dropped there. This is a
+// preemptive comparison on a random subset (not exact: a hypothesis better
+// overall but worse on its window is lost, which LO on the best makes
+// harmless); it replaces verifying near-best hypotheses on most of N, the
+// main verification cost at large N and few outliers. Used when
+// n >= kWindowMinPoints.
+constexpr int kWindowPoints = 512;
+constexpr int kWindowMinPoints = 4 * kWindowPoints;
+static_assert(kWindowPoints % kBlock == 0, "the window ends at a block boundary");
 
 using BlockF = Eigen::Array<float, kBlock, 1>;
 
@@ -77,10 +88,14 @@ struct SprtState {
   double log_reject = 0;  // log((1 - delta) / (1 - epsilon)), added per outlier
   double log_A = 0;       // reject when the log likelihood ratio exceeds this
   double A = 1;
+  // Prefix sums of the best model's per-point MSAC costs over the doubled
+  // point sequence (2n + 1 entries), or null: the paired window test.
+  const double* best_prefix = nullptr;
 };
 
 struct Verification {
   bool rejected = false;
+  bool rejected_by_sprt = false;  // (rather than by a score comparison)
   double score = 0;
   int inliers = 0;
   int tested = 0;
@@ -118,10 +133,16 @@ Verification Verify(const Model& model, const ScoringData& d, const SprtState& s
       log_lambda += k * sprt.log_accept + (kBlock - k) * sprt.log_reject;
       if (log_lambda > sprt.log_A) {
         ver.rejected = true;
+        ver.rejected_by_sprt = true;
         return ver;
       }
     }
     if (ver.score >= sprt.best_score) {
+      ver.rejected = true;
+      return ver;
+    }
+    if (sprt.best_prefix != nullptr && ver.tested == kWindowPoints &&
+        ver.score >= sprt.best_prefix[offset + kWindowPoints] - sprt.best_prefix[offset]) {
       ver.rejected = true;
       return ver;
     }
@@ -219,11 +240,35 @@ double ScoreExact(const Model& model, const ScoringData& d, double tau2, std::ve
   return score;
 }
 
+// The best model's per-point MSAC costs (the Verify arithmetic) as prefix
+// sums over the doubled sequence: prefix[i] = sum of the costs of positions
+// [0, i), position j holding point j mod n.
+void BestPrefix(const Model& model, const ScoringData& d, double tau2, std::vector<double>* prefix) {
+  const float p00 = float(d.fx * model.R(0, 0)), p01 = float(d.fx * model.R(0, 1)), p02 = float(d.fx * model.R(0, 2));
+  const float p03 = float(d.fx * model.t(0));
+  const float p10 = float(d.fy * model.R(1, 0)), p11 = float(d.fy * model.R(1, 1)), p12 = float(d.fy * model.R(1, 2));
+  const float p13 = float(d.fy * model.t(1));
+  const float p20 = float(model.R(2, 0)), p21 = float(model.R(2, 1)), p22 = float(model.R(2, 2));
+  const float p23 = float(model.t(2));
+  const float tau2f = float(tau2);
+  prefix->resize(size_t(2 * d.n + 1));
+  double* out = prefix->data();
+  out[0] = 0;
+  for (int i = 0; i < 2 * d.n; ++i) {
+    const float z = p20 * d.X[i] + p21 * d.Y[i] + p22 * d.Z[i] + p23;
+    const float du = (p00 * d.X[i] + p01 * d.Y[i] + p02 * d.Z[i] + p03) / z - d.u[i];
+    const float dv = (p10 * d.X[i] + p11 * d.Y[i] + p12 * d.Z[i] + p13) / z - d.v[i];
+    const float r2 = du * du + dv * dv;
+    out[i + 1] = out[i] + double(z > 0.0f && r2 < tau2f ? r2 : tau2f);
+  }
+}
+
 // Buffers reused across calls on one thread (see EstimateAbsolutePose).
 struct Workspace {
   UndistortedCorrespondences corr;
   ScoringData d;
   std::vector<int> order, inliers, round_inliers;
+  std::vector<double> best_prefix;
   std::vector<Eigen::Vector2d> x;
   std::vector<Eigen::Vector3d> X;
 };
@@ -292,7 +337,7 @@ struct SampleResult {
   int num_models = 0;
   int num_rejected = 0;
   long long points_verified = 0;
-  long long rejected_tested = 0;  // points tested by the rejected models
+  long long rejected_tested = 0;  // points tested by the models the SPRT rejected
   long long rejected_inliers = 0;
 };
 
@@ -313,8 +358,12 @@ SampleResult EvaluateSample(const std::array<int, 4>& sample, const ScoringData&
     res.points_verified += ver.tested;
     if (ver.rejected) {
       ++res.num_rejected;
-      res.rejected_tested += ver.tested;
-      res.rejected_inliers += ver.inliers;
+      // delta is the inlier rate of bad models: only the SPRT's rejections
+      // estimate it; models dropped by a score comparison are often good.
+      if (ver.rejected_by_sprt) {
+        res.rejected_tested += ver.tested;
+        res.rejected_inliers += ver.inliers;
+      }
       continue;
     }
     if (!res.has_model || ver.score < res.ver.score) {
@@ -466,6 +515,7 @@ bool EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2D_px,
 
   Model best;
   bool have_best = false;
+  bool best_changed = false;  // since the window prefix was last computed
   int best_inliers = 0;
   int required = options.max_iterations;
   int iterations = 0;
@@ -488,6 +538,11 @@ bool EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2D_px,
       while (s[2] == s[0] || s[2] == s[1]);
       s[3] = UniformIndex(rng, uint64_t(n));
     }
+    if (best_changed && n >= kWindowMinPoints) {
+      BestPrefix(best, d, tau2, &ws.best_prefix);
+      sprt.best_prefix = ws.best_prefix.data();
+    }
+    best_changed = false;
     const SprtState frozen = sprt;
     if (arena) {
       arena->execute([&] {
@@ -525,6 +580,7 @@ bool EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2D_px,
         if (score < sprt.best_score) {
           best = candidate;
           have_best = true;
+          best_changed = true;
           best_inliers = int(inliers.size());
           sprt.best_score = score;
         }

@@ -9,17 +9,28 @@
 //    sequential probability ratio test says it is bad (SPRT, Matas & Chum,
 //    "Randomized RANSAC with sequential probability ratio test", ICCV 2005;
 //    Chum & Matas, "Optimal Randomized RANSAC", PAMI 2008), or (b) its partial
-//    MSAC score already exceeds the best score (exact bail-out). Points are
-//    scored 16 at a time with SIMD on single-precision, centred coordinates.
+//    MSAC score already exceeds the best score (exact bail-out), or (c) with
+//    N >= 2048, its score over its first 512 points is not below the best
+//    model's score over the same points (a paired preemptive test on a random
+//    subset, cf. Nister's preemptive RANSAC, ICCV 2003; not exact, made
+//    harmless by LO). Points are scored 16 at a time with SIMD on
+//    single-precision, centred coordinates.
 //  - Local optimization (Chum, Matas & Kittler, DAGM 2003; Lebeda, Matas &
 //    Chum, BMVC 2012): whenever a hypothesis beats the best score, LM with a
 //    truncated loss over (a bounded, evenly strided subset of) its inliers,
-//    repeated while the MSAC score improves.
+//    repeated while the MSAC score (single precision, over all points)
+//    improves; the returned inliers and score are in double precision.
 //  - Termination: adaptive, k = log(1 - p) / log(1 - eps^3 (1 - 1/A)) with eps
 //    the best inlier ratio and 1/A the SPRT's bound on rejecting a good
 //    hypothesis, clamped to [min_iterations, max_iterations].
 //  - Final refinement: LM over all inliers of the best hypothesis with the
-//    robust loss of `refinement` (Cauchy by default, as in MeshLoc/PoseLib).
+//    robust loss of `refinement` (Cauchy by default, as in MeshLoc/PoseLib);
+//    with more than 2000 inliers it is warm-started by the same LM on 1000
+//    evenly strided inliers, so the all-inlier passes are fewer. The report's
+//    `refinement` is the all-inlier stage.
+//
+// Memory: each thread keeps its scratch arrays (about 120 bytes per match of
+// the largest call so far) between calls, as fresh arrays cost page faults.
 //
 // Determinism: the samples and the point order come from `random_seed` only;
 // hypotheses are evaluated in fixed batches of 16 samples (in parallel when

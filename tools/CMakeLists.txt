@@ -1,4 +1,5 @@
 # One executable per stage, each a thin main over one library call.
-meshloc_add_tool(ml-convert SOURCES ml_convert.cc LIBS meshloc::mesh)
 meshloc_add_tool(ml-render SOURCES ml_render.cc LIBS meshloc::render)
 meshloc_add_tool(ml-ao SOURCES ml_ao.cc LIBS meshloc::render)
+meshloc_add_tool(ml-convert SOURCES ml_convert.cc LIBS meshloc::mesh)
+meshloc_add_tool(ml-eval SOURCES ml_eval.cc LIBS meshloc::loc)

@@ -1,3 +1,5 @@
 # Tool tests: run the built executables on tiny inputs.
 meshloc_add_test(tools_test SOURCES ml_convert_test.cc LIBS meshloc::mesh)
 add_dependencies(tools_test ml-convert)
+meshloc_add_test(ml_eval_tool_test SOURCES ml_eval_test.cc LIBS meshloc::loc)
+add_dependencies(ml_eval_tool_test ml-eval)
