@@ -13,6 +13,11 @@ PREFIX ?= /usr/local
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
+# ccache keys on paths relative to the checkout, so clones in other folders
+# (CI's clean clone) reuse the objects a previous build compiled.
+export CCACHE_BASEDIR := $(CURDIR)
+export CCACHE_NOHASHDIR := true
+
 SOURCE_DIRS := libmesh librender libloc tools tests bench
 FORMAT_FILES = $(shell git ls-files -- $(addsuffix /*.h,$(SOURCE_DIRS)) $(addsuffix /*.cc,$(SOURCE_DIRS)) 2>/dev/null)
 
