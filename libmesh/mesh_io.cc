@@ -19,7 +19,17 @@ using io::LowerExtension;
 }
 
 constexpr const char* kMeshExtensions = ".ply, .obj, .off, .drc";
-constexpr const char* kPointCloudExtensions = ".ply, .xyz, .pwn, .drc";
+constexpr const char* kPointCloudExtensions = ".ply, .xyz, .pwn, .drc, .obj, .off";
+
+// The vertices of a mesh file, with their attributes, as a point cloud.
+PointCloud VerticesAsPointCloud(Mesh mesh) {
+  PointCloud cloud;
+  cloud.positions = std::move(mesh.positions);
+  cloud.normals = std::move(mesh.normals);
+  cloud.colors = std::move(mesh.colors);
+  cloud.scalars = std::move(mesh.vertex_scalars);
+  return cloud;
+}
 
 }  // namespace
 
@@ -51,6 +61,8 @@ PointCloud ReadPointCloud(const std::string& path) {
   if (ext == ".ply") return ReadPlyPointCloud(path);
   if (ext == ".xyz" || ext == ".pwn") return ReadXyzPointCloud(path);
   if (ext == ".drc") return ReadDracoPointCloud(path);
+  if (ext == ".obj") return VerticesAsPointCloud(ReadObjMesh(path));
+  if (ext == ".off") return VerticesAsPointCloud(ReadOffMesh(path));
   ThrowUnknown(path, "point cloud", kPointCloudExtensions);
 }
 
@@ -59,7 +71,7 @@ void WritePointCloud(const PointCloud& cloud, const std::string& path, const Mes
   if (ext == ".ply") return WritePlyPointCloud(cloud, path, options.ply);
   if (ext == ".xyz" || ext == ".pwn") return WriteXyzPointCloud(cloud, path);
   if (ext == ".drc") return WriteDracoPointCloud(cloud, path, options.draco);
-  ThrowUnknown(path, "point cloud", kPointCloudExtensions);
+  ThrowUnknown(path, "point cloud", ".ply, .xyz, .pwn, .drc");
 }
 
 }  // namespace meshloc::mesh

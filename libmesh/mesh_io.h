@@ -23,6 +23,8 @@ struct MeshWriteOptions {
 // (ReadPlyPointCloud); writers are atomic.
 Mesh ReadMesh(const std::string& path);
 void WriteMesh(const Mesh& mesh, const std::string& path, const MeshWriteOptions& options = {});
+// Also reads the vertices (with normals, colors and scalars) of an .obj or
+// .off mesh, the formats that have no point-cloud form of their own.
 PointCloud ReadPointCloud(const std::string& path);
 void WritePointCloud(const PointCloud& cloud, const std::string& path, const MeshWriteOptions& options = {});
 

@@ -1,35 +1,12 @@
 // ml-convert: converts meshes (.ply, .obj, .off, .drc) or point clouds
 // (.ply, .xyz, .pwn, .drc) between formats, chosen by the file extensions.
-#include <cctype>
-#include <filesystem>
 #include <string>
 
 #include "libmesh/cli.h"
-#include "libmesh/json_io.h"
 #include "libmesh/logging.h"
 #include "libmesh/mesh_io.h"
 
-namespace {
-
 namespace mesh = meshloc::mesh;
-
-// Point clouds come from point-cloud files, or from the vertices of a mesh in
-// a mesh-only format (.obj, .off).
-mesh::PointCloud ReadPoints(const std::string& path) {
-  const std::string ext = std::filesystem::path(path).extension().string();
-  std::string lower = ext;
-  for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (lower != ".obj" && lower != ".off") return mesh::ReadPointCloud(path);
-  mesh::Mesh m = mesh::ReadMesh(path);
-  mesh::PointCloud cloud;
-  cloud.positions = std::move(m.positions);
-  cloud.normals = std::move(m.normals);
-  cloud.colors = std::move(m.colors);
-  cloud.scalars = std::move(m.vertex_scalars);
-  return cloud;
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   meshloc::ToolCli cli("ml-convert",
@@ -66,7 +43,7 @@ int main(int argc, char** argv) {
     options.ply.format = mesh::PlyFormatFromString(ply_format);
     options.ply.comments.push_back("written by ml-convert (meshloc " + meshloc::MeshlocVersion() + ")");
     if (points || mesh::IsPointCloudOnlyExtension(input) || mesh::IsPointCloudOnlyExtension(output)) {
-      const mesh::PointCloud cloud = ReadPoints(input);
+      const mesh::PointCloud cloud = mesh::ReadPointCloud(input);
       mesh::WritePointCloud(cloud, output, options);
       spdlog::info("{} -> {}: {} points", input, output, cloud.NumPoints());
     } else {
@@ -74,6 +51,6 @@ int main(int argc, char** argv) {
       mesh::WriteMesh(m, output, options);
       spdlog::info("{} -> {}: {}", input, output, m.ToString());
     }
-    meshloc::WriteJsonFile(cli.EffectiveOptions(), output + ".options.json");
+    meshloc::WriteOptionsSidecar(cli, output);
   });
 }

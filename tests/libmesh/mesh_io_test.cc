@@ -107,13 +107,27 @@ TEST(MeshIo, UnknownExtensionsListTheSupportedOnes) {
   EXPECT_THAT(ErrorOf([&] { ReadMesh(stl); }),
               HasSubstr(stl + ": unknown mesh file extension '.stl' (supported: .ply, .obj, .off, .drc)"));
   EXPECT_THAT(ErrorOf([&] { WriteMesh(ColoredTetrahedron(), stl); }), HasSubstr(stl + ": unknown mesh"));
-  const std::string obj = dir.File("points.obj");
-  EXPECT_THAT(ErrorOf([&] { ReadPointCloud(obj); }),
-              HasSubstr(obj + ": unknown point cloud file extension '.obj' (supported: .ply, .xyz, .pwn, .drc)"));
+  EXPECT_THAT(
+      ErrorOf([&] { ReadPointCloud(stl); }),
+      HasSubstr(stl + ": unknown point cloud file extension '.stl' (supported: .ply, .xyz, .pwn, .drc, .obj, .off)"));
   PointCloud cloud;
   cloud.positions = {{0, 0, 0}};
   EXPECT_THAT(ErrorOf([&] { WritePointCloud(cloud, dir.File("none")); }), HasSubstr("extension ''"));
   EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(MeshIo, MeshVerticesReadAsPointCloud) {
+  ScratchDir dir;
+  const Mesh mesh = ColoredTetrahedron();
+  for (const std::string name : {"tetra.obj", "tetra.off"}) {
+    WriteMesh(mesh, dir.File(name));
+    const PointCloud cloud = ReadPointCloud(dir.File(name));
+    ASSERT_EQ(cloud.NumPoints(), mesh.NumVertices()) << name;
+    for (size_t i = 0; i < mesh.NumVertices(); ++i) {
+      EXPECT_EQ(cloud.positions[i], mesh.positions[i]) << name << " vertex " << i;
+    }
+    EXPECT_EQ(cloud.colors, mesh.colors) << name;
+  }
 }
 
 TEST(MeshIo, PointCloudOnlyExtensions) {
