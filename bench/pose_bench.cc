@@ -22,6 +22,7 @@
 // 3D point from the inliers' bounding box; 6 px threshold; p = 0.9999.
 #include <malloc.h>
 
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -133,20 +134,22 @@ int main(int argc, char** argv) {
   int only_n = 0, repeat = 1;
   double only_outliers = -1;
   std::string only_setting;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    quick = quick || arg == "--quick";
-    usac_default_only = usac_default_only || arg == "--usac_default_only";
-    print_report = print_report || arg == "--report";
-    ours_only = ours_only || arg == "--ours_only";
-    if (arg == "--warm_heap") {
-      mallopt(M_MMAP_THRESHOLD, 256 << 20);
-      mallopt(M_TRIM_THRESHOLD, 1 << 30);
-    }
-    if (arg.rfind("--repeat=", 0) == 0) repeat = std::max(1, std::atoi(arg.c_str() + 9));
-    if (arg.rfind("--n=", 0) == 0) only_n = std::atoi(arg.c_str() + 4);
-    if (arg.rfind("--outliers=", 0) == 0) only_outliers = std::atof(arg.c_str() + 11);
-    if (arg.rfind("--setting=", 0) == 0) only_setting = arg.substr(10);
+  bool warm_heap = false;
+  CLI::App app("LO-RANSAC against OpenCV's solvePnPRansac on identical correspondence sets; prints a table.",
+               "pose_bench");
+  app.add_flag("--quick", quick, "short run");
+  app.add_option("--n", only_n, "only this number of matches");
+  app.add_option("--outliers", only_outliers, "only this outlier ratio (0..1)");
+  app.add_option("--setting", only_setting, "only this setting")->check(CLI::IsMember({"practical", "paper"}));
+  app.add_option("--repeat", repeat, "run every correspondence set this many times")->check(CLI::PositiveNumber);
+  app.add_flag("--usac_default_only", usac_default_only, "meshloc against OpenCV USAC_DEFAULT alone");
+  app.add_flag("--ours_only", ours_only, "meshloc alone (for a profiler)");
+  app.add_flag("--report", print_report, "print meshloc's RansacReport per call to stderr");
+  app.add_flag("--warm_heap", warm_heap, "keep freed memory in the heap (no per-call page faults for either side)");
+  CLI11_PARSE(app, argc, argv);
+  if (warm_heap) {
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
   }
   cv::setNumThreads(1);
   const meshloc::Camera camera = meshloc::loc::testing::TestPinholeCamera();
