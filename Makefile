@@ -21,7 +21,7 @@ export CCACHE_NOHASHDIR := true
 SOURCE_DIRS := libmesh librender libloc tools tests bench
 FORMAT_FILES = $(shell git ls-files -- $(addsuffix /*.h,$(SOURCE_DIRS)) $(addsuffix /*.cc,$(SOURCE_DIRS)) 2>/dev/null)
 
-.PHONY: help deps configure build test test-data bench format format-check install clean
+.PHONY: help deps configure build test test-data bench format format-check tidy install clean
 
 help:
 	@echo "meshloc targets:"
@@ -31,6 +31,7 @@ help:
 	@echo "  make bench         run the benchmarks (PLY throughput, ...) and print their tables"
 	@echo "  make format        clang-format every source file in place"
 	@echo "  make format-check  fail if any source file is not clang-formatted"
+	@echo "  make tidy          clang-tidy (.clang-tidy: bugprone, performance, concurrency) over the libraries and tools"
 	@echo "  make install       install into PREFIX=$(PREFIX) (find_package(meshloc) works from there)"
 	@echo "  make clean         remove $(BUILD_DIR)/"
 
@@ -62,6 +63,11 @@ format:
 
 format-check:
 	@clang-format --dry-run -Werror $(FORMAT_FILES) && echo "format-check: $(words $(FORMAT_FILES)) files clean"
+
+# clang-tidy 14 does not know GCC-only warning flags (-Wno-restrict).
+tidy: build
+	run-clang-tidy -p $(BUILD_DIR) -j $(JOBS) -quiet -extra-arg=-Wno-unknown-warning-option \
+	  '$(CURDIR)/(libmesh|librender|libloc|tools)/.*\.cc$$'
 
 install: build
 	cmake --install $(BUILD_DIR)

@@ -23,7 +23,7 @@ std::filesystem::path MakeTempPath(const std::filesystem::path& destination) {
 void FsyncPath(const std::filesystem::path& path, bool directory, const std::filesystem::path& report_as) {
   const int fd = ::open(path.empty() ? "." : path.c_str(), directory ? (O_RDONLY | O_DIRECTORY) : O_RDONLY);
   if (fd < 0) {
-    throw Error({report_as.string()}, std::string("cannot open for fsync: ") + std::strerror(errno));
+    throw Error({report_as.string()}, std::string("cannot open for fsync: ") + ErrnoMessage(errno));
   }
   const int rc = ::fsync(fd);
   const int saved_errno = errno;
@@ -31,7 +31,7 @@ void FsyncPath(const std::filesystem::path& path, bool directory, const std::fil
   // Some file systems do not support fsync on folders (EINVAL); the rename is
   // still atomic there, so only a failure on the file itself is an error.
   if (rc != 0 && !(directory && saved_errno == EINVAL)) {
-    throw Error({report_as.string()}, std::string("fsync failed: ") + std::strerror(saved_errno));
+    throw Error({report_as.string()}, std::string("fsync failed: ") + ErrnoMessage(saved_errno));
   }
 }
 
@@ -61,7 +61,7 @@ std::ofstream& AtomicOutputFile::stream() {
     stream_.open(temp_path_, std::ios::binary | std::ios::trunc);
     if (!stream_) {
       throw Error({destination_.string()},
-                  "cannot create temporary file " + temp_path_.string() + ": " + std::strerror(errno));
+                  "cannot create temporary file " + temp_path_.string() + ": " + ErrnoMessage(errno));
     }
   }
   return stream_;

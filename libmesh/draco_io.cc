@@ -429,7 +429,7 @@ void WriteDracoMesh(const Mesh& mesh, const std::string& path, const DracoOption
     }
     dm.SetNumFaces(mesh.NumFaces());
     for (uint32_t f = 0; f < mesh.NumFaces(); ++f) {
-      const uint32_t* c = &w.corner_to_point[3 * f];
+      const uint32_t* c = &w.corner_to_point[3 * size_t{f}];
       dm.SetFace(draco::FaceIndex(f), {PointIndex(c[0]), PointIndex(c[1]), PointIndex(c[2])});
     }
   }

@@ -1,5 +1,7 @@
 #include "libmesh/error.h"
 
+#include <cstring>
+
 namespace meshloc {
 
 std::string FormatError(const ErrorLocation& where, const std::string& message) {
@@ -12,6 +14,13 @@ std::string FormatError(const ErrorLocation& where, const std::string& message) 
   if (!where.element.empty()) out += where.element + ": ";
   out += message;
   return out;
+}
+
+std::string ErrnoMessage(int errnum) {
+  char buffer[256];
+  // glibc's GNU strerror_r returns the message, which may or may not live in
+  // `buffer`.
+  return ::strerror_r(errnum, buffer, sizeof(buffer));
 }
 
 Error::Error(ErrorLocation where, const std::string& message)

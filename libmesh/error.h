@@ -36,6 +36,10 @@ class Error : public std::runtime_error {
 // Formats "file:line: element: message", leaving out the empty parts.
 std::string FormatError(const ErrorLocation& where, const std::string& message);
 
+// The text of an errno value, thread-safe (std::strerror is not: readers and
+// writers run on TBB worker threads).
+std::string ErrnoMessage(int errnum);
+
 // Throws Error{where, message} when `condition` is false.
 inline void ThrowUnless(bool condition, const ErrorLocation& where, const std::string& message) {
   if (!condition) throw Error(where, message);

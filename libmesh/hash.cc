@@ -18,7 +18,7 @@ std::string ToHex(const XXH128_hash_t& h) {
   XXH128_canonicalFromHash(&canonical, h);
   static constexpr char kDigits[] = "0123456789abcdef";
   std::string out(32, '0');
-  for (int i = 0; i < 16; ++i) {
+  for (size_t i = 0; i < 16; ++i) {
     out[2 * i] = kDigits[canonical.digest[i] >> 4];
     out[2 * i + 1] = kDigits[canonical.digest[i] & 15];
   }
@@ -33,7 +33,7 @@ std::string HashBytes(std::string_view bytes) {
 
 std::string HashFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error({path}, std::string("cannot open for hashing: ") + std::strerror(errno));
+  if (!in) throw Error({path}, std::string("cannot open for hashing: ") + ErrnoMessage(errno));
   Hasher hasher;
   std::vector<char> buffer(1 << 20);
   while (in) {

@@ -293,7 +293,7 @@ class FileDescriptor {
   // be opened or is not a regular file.
   explicit FileDescriptor(const std::string& path) : path_(path) {
     fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd_ < 0) throw Error({path}, std::string("cannot open file: ") + std::strerror(errno));
+    if (fd_ < 0) throw Error({path}, std::string("cannot open file: ") + ErrnoMessage(errno));
     struct stat info;
     if (::fstat(fd_, &info) != 0 || !S_ISREG(info.st_mode)) {
       ::close(fd_);
@@ -314,7 +314,7 @@ class FileDescriptor {
     for (;;) {
       const ssize_t got = ::read(fd_, out, n);
       if (got >= 0) return static_cast<size_t>(got);
-      if (errno != EINTR) throw Error({path_}, std::string("read failed: ") + std::strerror(errno));
+      if (errno != EINTR) throw Error({path_}, std::string("read failed: ") + ErrnoMessage(errno));
     }
   }
 

@@ -3,7 +3,6 @@
 #include <tbb/task_arena.h>
 
 #include <chrono>
-#include <cstring>
 
 #include "libmesh/error.h"
 #include "libmesh/logging.h"
@@ -114,7 +113,15 @@ Scene::Scene(const mesh::Mesh& mesh, const SceneOptions& options, const std::str
     copied_positions_ = true;
     void* buffer =
         rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, sizeof(mesh::Vec3f), nv);
-    if (buffer != nullptr) std::memcpy(buffer, mesh.positions.data(), nv * sizeof(mesh::Vec3f));
+    if (buffer != nullptr) {
+      // Element-wise: Eigen vectors are not TriviallyCopyable, so no memcpy.
+      float* out = static_cast<float*>(buffer);
+      for (size_t i = 0; i < nv; ++i) {
+        out[3 * i] = mesh.positions[i].x();
+        out[3 * i + 1] = mesh.positions[i].y();
+        out[3 * i + 2] = mesh.positions[i].z();
+      }
+    }
   }
   rtcSetSharedGeometryBuffer(
       geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh.faces.data(), 0, sizeof(mesh::Face), mesh.NumFaces());

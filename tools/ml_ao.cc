@@ -1,4 +1,6 @@
 // ml-ao: bakes per-vertex ambient occlusion into a mesh (PLY scalar `ao`).
+#include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "libmesh/cli.h"
@@ -46,7 +48,7 @@ int main(int argc, char** argv) {
     if (bake_colors) {
       mesh.colors.resize(mesh.NumVertices());
       for (size_t i = 0; i < ao.size(); ++i) {
-        const auto g = static_cast<uint8_t>(ao[i] * 255.0f + 0.5f);
+        const auto g = static_cast<uint8_t>(std::lround(std::clamp(ao[i], 0.0f, 1.0f) * 255.0f));
         mesh.colors[i] = {g, g, g};
       }
     }

@@ -3,6 +3,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cerrno>
+
 namespace meshloc {
 namespace {
 
@@ -21,6 +23,11 @@ TEST(Error, LeavesOutMissingParts) {
   EXPECT_EQ(FormatError({"", -1, "--depth"}, "must be positive"), "--depth: must be positive");
   EXPECT_EQ(FormatError({"b.bin", -1, "image 4"}, "truncated"), "b.bin: image 4: truncated");
   EXPECT_EQ(FormatError({}, "plain"), "plain");
+}
+
+TEST(Error, ErrnoMessageIsTheSystemText) {
+  EXPECT_EQ(ErrnoMessage(ENOENT), "No such file or directory");
+  EXPECT_EQ(ErrnoMessage(EACCES), "Permission denied");
 }
 
 TEST(Error, ThrowUnlessThrowsOnlyOnFalse) {
