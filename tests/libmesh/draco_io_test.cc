@@ -23,16 +23,7 @@ namespace {
 using ::testing::HasSubstr;
 using testing::ScratchDir;
 
-template <typename F>
-std::string ErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no meshloc::Error thrown";
-  return {};
-}
+using testing::ErrorOf;
 
 DracoOptions Lossless() {
   DracoOptions o;

@@ -31,16 +31,7 @@ using ::testing::HasSubstr;
 using testing::ScratchDir;
 using testing::WriteTextFile;
 
-template <typename F>
-std::string ErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no meshloc::Error thrown";
-  return {};
-}
+using testing::ErrorOf;
 
 // Captures what spdlog's default logger prints while alive.
 class LogCapture {

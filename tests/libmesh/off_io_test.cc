@@ -33,17 +33,7 @@ std::string Cgal(const std::string& name) {
   return TestDataFile("cgal/meshes/" + name);
 }
 
-// The message of the meshloc::Error that `read` throws (fails if none).
-template <typename F>
-std::string ErrorOf(F&& read) {
-  try {
-    read();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no meshloc::Error thrown";
-  return {};
-}
+using testing::ErrorOf;
 
 bool FolderIsEmpty(const std::filesystem::path& folder) {
   return std::filesystem::directory_iterator(folder) == std::filesystem::directory_iterator();

@@ -22,16 +22,7 @@ using ::testing::HasSubstr;
 using testing::ScratchDir;
 using testing::WriteTextFile;
 
-template <typename F>
-std::string ErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no meshloc::Error thrown";
-  return {};
-}
+using testing::ErrorOf;
 
 // Within one float ulp: CGAL parses to double and we round that to float,
 // while we parse straight to float; the two can differ by double rounding.

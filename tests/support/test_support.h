@@ -2,8 +2,12 @@
 // running a tool binary.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <string>
+
+#include "libmesh/error.h"
 
 namespace meshloc::testing {
 
@@ -36,6 +40,19 @@ struct CommandResult {
 };
 // Runs a shell command line, capturing its output.
 CommandResult RunCommand(const std::string& command_line);
+
+// The message of the meshloc::Error that `f` throws; fails the test (and
+// returns "") when it throws none.
+template <typename F>
+std::string ErrorOf(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no meshloc::Error thrown";
+  return {};
+}
 
 // Writes `contents` to `path` verbatim (for crafting malformed inputs).
 void WriteTextFile(const std::string& path, const std::string& contents);
