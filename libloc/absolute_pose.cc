@@ -101,17 +101,32 @@ struct Verification {
   int tested = 0;
 };
 
+// Rows of diag(fx, fy, 1) [R | t] in float, so pixel offsets come out
+// directly, and the squared threshold: what every float scorer below needs.
+struct FloatProjectionRows {
+  float p00, p01, p02, p03, p10, p11, p12, p13, p20, p21, p22, p23, tau2;
+};
+
+FloatProjectionRows FloatProjection(const Model& model, const ScoringData& d, double tau2) {
+  return {float(d.fx * model.R(0, 0)),
+          float(d.fx * model.R(0, 1)),
+          float(d.fx * model.R(0, 2)),
+          float(d.fx * model.t(0)),
+          float(d.fy * model.R(1, 0)),
+          float(d.fy * model.R(1, 1)),
+          float(d.fy * model.R(1, 2)),
+          float(d.fy * model.t(1)),
+          float(model.R(2, 0)),
+          float(model.R(2, 1)),
+          float(model.R(2, 2)),
+          float(model.t(2)),
+          float(tau2)};
+}
+
 // Verifies `model` against the points in order, stopping early as described
 // in the header.
 Verification Verify(const Model& model, const ScoringData& d, const SprtState& sprt, double tau2, int offset) {
-  // Rows of diag(fx, fy, 1) [R | t]: pixel offsets come out directly.
-  const float p00 = float(d.fx * model.R(0, 0)), p01 = float(d.fx * model.R(0, 1)), p02 = float(d.fx * model.R(0, 2));
-  const float p03 = float(d.fx * model.t(0));
-  const float p10 = float(d.fy * model.R(1, 0)), p11 = float(d.fy * model.R(1, 1)), p12 = float(d.fy * model.R(1, 2));
-  const float p13 = float(d.fy * model.t(1));
-  const float p20 = float(model.R(2, 0)), p21 = float(model.R(2, 1)), p22 = float(model.R(2, 2));
-  const float p23 = float(model.t(2));
-  const float tau2f = float(tau2);
+  const auto [p00, p01, p02, p03, p10, p11, p12, p13, p20, p21, p22, p23, tau2f] = FloatProjection(model, d, tau2);
   Verification ver;
   double log_lambda = 0;
   const int end = offset + d.n;
@@ -167,13 +182,7 @@ Verification Verify(const Model& model, const ScoringData& d, const SprtState& s
 // for points on the threshold. The returned pose's inliers and score are
 // still computed by ScoreExact.
 double ScoreFloat(const Model& model, const ScoringData& d, double tau2, std::vector<int>* inliers) {
-  const float p00 = float(d.fx * model.R(0, 0)), p01 = float(d.fx * model.R(0, 1)), p02 = float(d.fx * model.R(0, 2));
-  const float p03 = float(d.fx * model.t(0));
-  const float p10 = float(d.fy * model.R(1, 0)), p11 = float(d.fy * model.R(1, 1)), p12 = float(d.fy * model.R(1, 2));
-  const float p13 = float(d.fy * model.t(1));
-  const float p20 = float(model.R(2, 0)), p21 = float(model.R(2, 1)), p22 = float(model.R(2, 2));
-  const float p23 = float(model.t(2));
-  const float tau2f = float(tau2);
+  const auto [p00, p01, p02, p03, p10, p11, p12, p13, p20, p21, p22, p23, tau2f] = FloatProjection(model, d, tau2);
   inliers->resize(size_t(d.n));
   int* out = inliers->data();
   int count = 0;
@@ -244,13 +253,7 @@ double ScoreExact(const Model& model, const ScoringData& d, double tau2, std::ve
 // sums over the doubled sequence: prefix[i] = sum of the costs of positions
 // [0, i), position j holding point j mod n.
 void BestPrefix(const Model& model, const ScoringData& d, double tau2, std::vector<double>* prefix) {
-  const float p00 = float(d.fx * model.R(0, 0)), p01 = float(d.fx * model.R(0, 1)), p02 = float(d.fx * model.R(0, 2));
-  const float p03 = float(d.fx * model.t(0));
-  const float p10 = float(d.fy * model.R(1, 0)), p11 = float(d.fy * model.R(1, 1)), p12 = float(d.fy * model.R(1, 2));
-  const float p13 = float(d.fy * model.t(1));
-  const float p20 = float(model.R(2, 0)), p21 = float(model.R(2, 1)), p22 = float(model.R(2, 2));
-  const float p23 = float(model.t(2));
-  const float tau2f = float(tau2);
+  const auto [p00, p01, p02, p03, p10, p11, p12, p13, p20, p21, p22, p23, tau2f] = FloatProjection(model, d, tau2);
   prefix->resize(size_t(2 * d.n + 1));
   double* out = prefix->data();
   out[0] = 0;
