@@ -18,6 +18,8 @@ packages=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libxxhash-dev libspdlog-dev libfmt-dev
   libhdf5-dev
+  # simplification anchor (bench) and the texturer's graph cut
+  libmeshoptimizer-dev libboost-graph-dev
   # OpenImageIO's CMake package lists /usr/include/opencv4 among its include
   # folders, so OpenCV's headers must exist even before libloc uses
   # features2d / calib3d.
