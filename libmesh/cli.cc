@@ -1,13 +1,37 @@
 #include "libmesh/cli.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
+#include <vector>
 
 #include "libmesh/error.h"
+#include "libmesh/hash.h"
 #include "libmesh/logging.h"
 #include "libmesh/version.h"
 
 namespace meshloc {
+namespace {
+
+// Hash of "relative/path\tsize\n" for every regular file below `dir`, sorted.
+std::string HashDirectoryListing(const std::string& dir) {
+  std::vector<std::string> lines;
+  std::error_code ec;
+  for (auto it = std::filesystem::recursive_directory_iterator(dir, ec);
+       !ec && it != std::filesystem::recursive_directory_iterator();
+       it.increment(ec)) {
+    if (!it->is_regular_file(ec)) continue;
+    lines.push_back(std::filesystem::relative(it->path(), dir).generic_string() + "\t" +
+                    std::to_string(it->file_size(ec)) + "\n");
+  }
+  std::sort(lines.begin(), lines.end());
+  std::string all;
+  for (const std::string& line : lines) all += line;
+  return HashBytes(all);
+}
+
+}  // namespace
 
 std::string MeshlocVersion() {
   return kMeshlocVersion;
@@ -54,7 +78,37 @@ Json ToolCli::EffectiveOptions() const {
       options[key] = values;
     }
   }
-  return Json{{"tool", name_}, {"version", MeshlocVersion()}, {"options", options}};
+  Json inputs = Json::object();
+  for (const std::string& key : input_options_) {
+    const CLI::Option* opt = app_.get_option_no_throw("--" + key);
+    if (opt == nullptr || opt->count() == 0) continue;
+    for (const std::string& path : opt->results()) {
+      Json entry{{"path", path}};
+      std::error_code ec;
+      if (std::filesystem::is_regular_file(path, ec)) {
+        entry["hash"] = HashFile(path);
+      } else if (std::filesystem::is_directory(path, ec)) {
+        entry["listing_hash"] = HashDirectoryListing(path);
+      } else {
+        entry["missing"] = true;
+      }
+      if (opt->get_expected_max() > 1) {
+        inputs[key].push_back(entry);
+      } else {
+        inputs[key] = entry;
+      }
+    }
+  }
+  return Json{{"tool", name_}, {"version", MeshlocVersion()}, {"options", options}, {"inputs", inputs}};
+}
+
+void ToolCli::MarkInputs(std::initializer_list<std::string> option_names) {
+  for (const std::string& name : option_names) {
+    if (app_.get_option_no_throw("--" + name) == nullptr) {
+      throw Error(ErrorLocation{name_, -1, "--" + name}, "MarkInputs: the tool has no option --" + name);
+    }
+    input_options_.push_back(name);
+  }
 }
 
 void WriteOptionsSidecar(const ToolCli& cli, const std::string& output_path) {

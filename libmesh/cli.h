@@ -14,8 +14,10 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <initializer_list>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "libmesh/json_io.h"
 
@@ -37,8 +39,18 @@ class ToolCli {
   // nullopt when it should run. Applies --quiet / --log_level.
   std::optional<int> Parse(int argc, const char* const* argv);
 
-  // {"tool": name, "version": ..., "options": {flag: value, ...}} with the
-  // value of every option (defaults included) as parsed.
+  // Names the options (long names without dashes, e.g. "mesh") whose values
+  // are input paths, so that the sidecar records what the output was made
+  // from: a file by its content hash (XXH3-128), a folder by the hash of its
+  // sorted listing (relative path and size of every file below it: reading
+  // 6,697 photos on every run would cost more than most stages).
+  void MarkInputs(std::initializer_list<std::string> option_names);
+
+  // {"tool": name, "version": ..., "options": {flag: value, ...},
+  //  "inputs": {flag: {"path", "hash" | "listing_hash"}}} with the value of
+  // every option (defaults included) as parsed, and the hashes of the marked
+  // input options that were given (a path that does not exist is recorded
+  // with "missing": true).
   Json EffectiveOptions() const;
 
  private:
@@ -46,6 +58,7 @@ class ToolCli {
   CLI::App app_;
   bool quiet_ = false;
   std::string log_level_ = "info";
+  std::vector<std::string> input_options_;
 };
 
 // Writes cli.EffectiveOptions() as `<output_path>.options.json` (atomically):

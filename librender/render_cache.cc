@@ -32,11 +32,6 @@ struct ManifestEntry {
   std::string file_hash;
 };
 
-std::string ShardSuffix(const RenderJobOptions& options) {
-  if (options.shard_count == 1) return "";
-  return "-" + std::to_string(options.shard_index) + "-of-" + std::to_string(options.shard_count);
-}
-
 // Every entry of every manifest*.json in `dir`; unreadable manifests are
 // skipped with a warning (their products are then rendered again).
 std::multimap<std::string, ManifestEntry> ReadManifests(const fs::path& dir) {
@@ -73,6 +68,11 @@ std::vector<std::string> ReadImageList(const std::string& path) {
 }
 
 }  // namespace
+
+std::string ShardSuffix(const RenderJobOptions& options) {
+  if (options.shard_count == 1) return "";
+  return "-" + std::to_string(options.shard_index) + "-of-" + std::to_string(options.shard_count);
+}
 
 void RenderJobOptions::Check() const {
   ThrowUnless(!mesh_path.empty(), {"", -1, "mesh"}, "no mesh given");

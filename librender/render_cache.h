@@ -87,6 +87,10 @@ std::string ProductPath(const std::string& image_name, RenderStyle style);
 // or model, an image list naming an image the model lacks, an image whose
 // camera id is not in the model, a style the mesh cannot render, or a write
 // that fails.
+// "" for one shard, "-<i>-of-<n>" otherwise: the suffix of the shard's
+// manifest, report and options sidecar names.
+std::string ShardSuffix(const RenderJobOptions& options);
+
 RenderJobReport RunRenderJob(const RenderJobOptions& options, const ProgressCallback& progress = nullptr);
 
 }  // namespace meshloc::render

@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   app.add_option("--seed", options.random_seed, "random seed (the result does not depend on --threads)");
   app.add_option("--threads", options.num_threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
   app.add_flag("--bake_colors", bake_colors, "also write the AO as gray vertex colors (replacing any colors)");
+  cli.MarkInputs({"input"});
   if (auto exit_code = cli.Parse(argc, argv)) return *exit_code;
   return meshloc::RunTool(cli, [&] {
     meshloc::mesh::Mesh mesh = meshloc::mesh::ReadMesh(input);

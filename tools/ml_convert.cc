@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
                  options.draco.compression_level,
                  "Draco compression level, 0 (fastest) .. 10 (smallest)")
       ->check(CLI::Range(0, 10));
+  cli.MarkInputs({"input"});
   if (auto exit_code = cli.Parse(argc, argv)) return *exit_code;
   return meshloc::RunTool(cli, [&] {
     options.ply.format = mesh::PlyFormatFromString(ply_format);

@@ -41,6 +41,7 @@ int main(int argc, char** argv) {
   app.add_option("--plot_height", plot_height, "height of the error plot, pixels")
       ->check(CLI::Range(100, 8192))
       ->capture_default_str();
+  cli.MarkInputs({"results", "ground_truth", "by"});
   if (auto exit_code = cli.Parse(argc, argv)) return *exit_code;
   return meshloc::RunTool(cli, [&] {
     namespace loc = meshloc::loc;

@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   app.add_option("--build_quality", build_quality, "BVH build quality: low, medium or high");
   app.add_flag("--compact", options.scene.compact, "compact BVH (about half the memory, slightly slower)");
   app.add_flag("--robust", options.scene.robust, "watertight traversal (no rays slipping through edges)");
+  cli.MarkInputs({"mesh", "model", "images"});
   if (auto exit_code = cli.Parse(argc, argv)) return *exit_code;
   return meshloc::RunTool(cli, [&] {
     ParseShard(shard, &options);
@@ -60,6 +61,12 @@ int main(int argc, char** argv) {
       bar->Set(done);
     });
     bar.reset();
+    // The sidecar sits beside the shard's report: the options and input hashes
+    // the folder's products were made with.
+    const std::string suffix = options.shard_count > 1 ? "-" + std::to_string(options.shard_index) + "-of-" +
+                                                             std::to_string(options.shard_count)
+                                                       : std::string();
+    meshloc::WriteOptionsSidecar(cli, options.output_dir + "/report" + suffix + ".json");
     spdlog::info("{} images in shard, {} rendered ({} products, {} up to date), BVH {:.2f} s, {:.3g} rays/s",
                  report.images_in_shard,
                  report.images_rendered,

@@ -3,9 +3,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <stdexcept>
 
 #include "libmesh/error.h"
+#include "libmesh/hash.h"
 #include "tests/support/test_support.h"
 
 namespace meshloc {
@@ -67,6 +69,49 @@ TEST(ToolCli, OptionsSidecarSitsNextToTheOutput) {
   const Json sidecar = ReadJsonFile(dir.File("mesh.ply.options.json"));
   EXPECT_EQ(sidecar["options"]["depth"], "11");
   EXPECT_EQ(sidecar, cli.EffectiveOptions());
+}
+
+TEST(ToolCli, SidecarRecordsInputHashes) {
+  testing::ScratchDir dir;
+  testing::WriteTextFile(dir.File("a.ply"), "first");
+  std::filesystem::create_directories(dir.File("model/sub"));
+  testing::WriteTextFile(dir.File("model/cameras.txt"), "12345");
+  testing::WriteTextFile(dir.File("model/sub/x.txt"), "x");
+  auto effective_for = [&](const std::string& input) {
+    ToolCli cli("ml-foo", "Test tool.");
+    FooOptions options;
+    Bind(cli, options);
+    std::string model;
+    cli.app().add_option("--model", model, "model folder");
+    cli.MarkInputs({"input", "model"});
+    const std::string model_dir = dir.File("model");
+    const char* argv[] = {"ml-foo", "--input", input.c_str(), "--model", model_dir.c_str()};
+    EXPECT_EQ(cli.Parse(5, argv), std::nullopt);
+    return cli.EffectiveOptions();
+  };
+  const Json first = effective_for(dir.File("a.ply"));
+  EXPECT_EQ(first["inputs"]["input"]["hash"], HashFile(dir.File("a.ply")));
+  ASSERT_TRUE(first["inputs"]["model"].contains("listing_hash"));
+  // A changed input changes its hash; a file added below a folder changes the listing.
+  testing::WriteTextFile(dir.File("a.ply"), "second");
+  testing::WriteTextFile(dir.File("model/sub/y.txt"), "y");
+  const Json second = effective_for(dir.File("a.ply"));
+  EXPECT_NE(second["inputs"]["input"]["hash"], first["inputs"]["input"]["hash"]);
+  EXPECT_NE(second["inputs"]["model"]["listing_hash"], first["inputs"]["model"]["listing_hash"]);
+  const Json missing = effective_for(dir.File("nope.ply"));
+  EXPECT_EQ(missing["inputs"]["input"]["missing"], true);
+}
+
+TEST(ToolCli, MarkInputsRejectsUnknownOption) {
+  ToolCli cli("ml-foo", "Test tool.");
+  FooOptions options;
+  Bind(cli, options);
+  try {
+    cli.MarkInputs({"input", "mesh"});
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("--mesh"));
+  }
 }
 
 TEST(ToolCli, HelpAndVersionExitZero) {
