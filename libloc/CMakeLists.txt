@@ -8,6 +8,7 @@ add_library(meshloc_loc STATIC
   p3p.cc
   pose_refinement.cc
   position_averaging.cc
+  report.cc
 )
 add_library(meshloc::loc ALIAS meshloc_loc)
 set_target_properties(meshloc_loc PROPERTIES EXPORT_NAME loc OUTPUT_NAME meshloc_loc)
