@@ -21,7 +21,17 @@ export CCACHE_NOHASHDIR := true
 SOURCE_DIRS := libmesh librender libloc tools tests bench
 FORMAT_FILES = $(shell git ls-files -- $(addsuffix /*.h,$(SOURCE_DIRS)) $(addsuffix /*.cc,$(SOURCE_DIRS)) 2>/dev/null)
 
-.PHONY: help deps configure build test test-data bench format format-check tidy install clean
+.PHONY: help deps configure build test test-data bench format format-check tidy install clean demo
+
+# The experiment DAG is read only for its own goals, so that `make test` and
+# friends never touch the work tree (its stage option files are written when
+# the DAG is read).
+DATASET ?= synth
+WORK_ROOT ?= work
+PIPELINE_GOALS := dataset meshes renders features localize eval report ablation experiments
+ifneq ($(filter $(PIPELINE_GOALS) results/% $(WORK_ROOT)/% data/%,$(MAKECMDGOALS)),)
+include pipelines/pipeline.mk
+endif
 
 help:
 	@echo "meshloc targets:"
@@ -34,6 +44,18 @@ help:
 	@echo "  make tidy          clang-tidy (.clang-tidy: bugprone, performance, concurrency) over the libraries and tools"
 	@echo "  make install       install into PREFIX=$(PREFIX) (find_package(meshloc) works from there)"
 	@echo "  make clean         remove $(BUILD_DIR)/"
+	@echo ""
+	@echo "experiment pipeline (pipelines/, DATASET=$(DATASET): pipelines/configs/$(DATASET).mk; outputs under $(WORK_ROOT)/$(DATASET)/):"
+	@echo "  make demo          build, synthesize the default dataset and run the whole grid, then print the tables"
+	@echo "  make dataset       the dataset: ml-synth for synthetic configs, else ml-data verify of the imported layout"
+	@echo "  make meshes        the mesh variants: Poisson per depth, the compact mesh, AO copies"
+	@echo "  make renders       depth maps and styled renderings of every database image (the render cache)"
+	@echo "  make features      features of queries, photos and renderings; retrieval pairs"
+	@echo "  make localize      every experiment of the grid (results/*.txt + per-query JSON logs)"
+	@echo "  make eval          recall of every experiment per query condition"
+	@echo "  make report        the paper-style tables in $(WORK_ROOT)/report/ (Markdown + CSV)"
+	@echo "  make ablation      the full grid: everything up to the report"
+	@echo "  make experiments   list the experiments of the grid; make results/<experiment> runs one and prints it"
 
 deps:
 	@bash scripts/install_deps.sh
@@ -74,3 +96,10 @@ install: build
 
 clean:
 	rm -rf $(BUILD_DIR)
+
+# Builds the tools, then runs the whole grid on the default synthetic dataset
+# (a second `make demo` rebuilds nothing and reruns nothing).
+demo: deps
+	$(MAKE) build
+	$(MAKE) DATASET=synth ablation
+	@cat $(WORK_ROOT)/report/synth_table2.md $(WORK_ROOT)/report/synth_table4.md

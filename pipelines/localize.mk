@@ -1,0 +1,40 @@
+# pipelines/localize.mk — one localization run per experiment.
+#
+# An experiment is <mesh>_<source>_<feature>_<strategy>: database keypoints
+# from `source` (photo, or a rendering style of the mesh) are matched to the
+# query and lifted to 3D with the depth maps of `mesh`; `strategy` is
+# I, M or T (individual / merged / triangulated 2D-3D matches), with _C
+# (covisibility filtering) and _PA (position averaging) as the paper's
+# Table 2 writes them.
+
+LOCALIZE_OPTIONS_FILE := $(call stage_options,localize,$(LOCALIZE_OPTIONS))
+strategy_flags = --strategy $(word 1,$(subst _, ,$(1))) \
+  $(if $(filter C,$(subst _, ,$(1))),--covisibility) $(if $(filter PA,$(subst _, ,$(1))),--position_averaging)
+db_source = $(if $(filter photo,$(2)),photo,$(1)_$(2))
+
+# $(1) mesh, $(2) photo or style, $(3) strategy.
+define localize_rule
+$(W)/results/$(1)_$(2)_$(FEATURE)_$(3).txt: $(W)/matches/$(FEATURE)/$(call db_source,$(1),$(2)).h5 \
+    $(F)/query.h5 $(F)/$(call db_source,$(1),$(2)).h5 $(PAIRS_FILE) $(call render_dir,$(1),depth)/manifest.json \
+    $(BIN)/ml-localize $(LOCALIZE_OPTIONS_FILE)
+	@mkdir -p $$(@D)
+	$(BIN)/ml-localize --queries $(DATA)/queries.txt --pairs $(PAIRS_FILE) --model $(DATA)/sparse \
+	  --query_features $(F)/query.h5 --db_features $(F)/$(call db_source,$(1),$(2)).h5 \
+	  --matches $(W)/matches/$(FEATURE)/$(call db_source,$(1),$(2)).h5 \
+	  --lifting depth --depth_dir $(call render_dir,$(1),depth) $(call strategy_flags,$(3)) $(LOCALIZE_OPTIONS) \
+	  --threads $(THREADS) --quiet --output $$@
+endef
+
+# The grid: Table 2 (strategies, real photos, depth of TABLE2_MESH) and
+# Table 4 (photos and every rendering style of every mesh, TABLE4_STRATEGY).
+TABLE2_EXPERIMENTS := $(foreach s,$(TABLE2_STRATEGIES),$(TABLE2_MESH)_photo_$(FEATURE)_$(s))
+TABLE4_EXPERIMENTS := $(foreach m,$(MESHES),$(foreach src,photo $(call styles_of,$(m)),$(m)_$(src)_$(FEATURE)_$(TABLE4_STRATEGY)))
+EXPERIMENTS := $(sort $(TABLE2_EXPERIMENTS) $(TABLE4_EXPERIMENTS))
+
+# Mesh names and styles contain no '_', so an experiment name splits back
+# into mesh, source, feature and strategy.
+exp_words = $(subst _, ,$(1))
+exp_strategy = $(subst $(space),_,$(wordlist 4,99,$(call exp_words,$(1))))
+$(foreach e,$(EXPERIMENTS),$(eval $(call localize_rule,$(word 1,$(call exp_words,$(e))),$(word 2,$(call exp_words,$(e))),$(call exp_strategy,$(e)))))
+
+RESULT_TARGETS := $(foreach e,$(EXPERIMENTS),$(W)/results/$(e).txt)

@@ -1,0 +1,21 @@
+# pipelines/renders.mk — the render cache: depth maps and styled renderings
+# of every database image, one folder per (mesh, style, max side), each with
+# ml-render's manifest (the folder's "done" file: it lists every product with
+# its input key and file hash).
+
+styles_of = $(or $(STYLES_$(1)),$(STYLES_DEFAULT))
+render_dir = $(W)/renders/$(1)/$(2)_$(MAX_SIDE)
+RENDER_OPTIONS_FILE := $(call stage_options,render,$(MAX_SIDE) $(RENDER_OPTIONS))
+
+# $(1) mesh, $(2) style; the ao style renders the mesh's AO copy.
+define render_rule
+$(call render_dir,$(1),$(2))/manifest.json: \
+    $(if $(filter ao,$(2)),$(W)/meshes/$(1).ao.ply,$(call mesh_dep,$(1))) $(DATASET_STAMP) $(BIN)/ml-render \
+    $(RENDER_OPTIONS_FILE)
+	$(BIN)/ml-render --mesh $(if $(filter ao,$(2)),$(W)/meshes/$(1).ao.ply,$(call mesh_file,$(1))) \
+	  --model $(DATA)/sparse --styles $(2) --max_side $(MAX_SIDE) $(RENDER_OPTIONS) --threads $(THREADS) --quiet \
+	  --output $$(@D)
+endef
+$(foreach m,$(MESHES),$(foreach s,depth $(call styles_of,$(m)),$(eval $(call render_rule,$(m),$(s)))))
+
+RENDER_TARGETS := $(foreach m,$(MESHES),$(foreach s,depth $(call styles_of,$(m)),$(call render_dir,$(m),$(s))/manifest.json))
