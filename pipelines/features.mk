@@ -33,7 +33,9 @@ DB_SOURCES := photo $(foreach m,$(MESHES),$(foreach s,$(call styles_of,$(m)),$(m
 
 # ---- retrieval ----
 ifeq ($(PAIRS_SOURCE),gt)
-PAIRS_FILE := $(DATA)/pairs/gt_top$(TOP_K).txt
+# ml-synth ranks 20 database images per query; localization takes the first TOP_K.
+GT_PAIRS_K ?= 20
+PAIRS_FILE := $(DATA)/pairs/gt_top$(GT_PAIRS_K).txt
 $(PAIRS_FILE): $(DATASET_STAMP) ;
 else
 PAIRS_FILE := $(W)/pairs/top$(TOP_K).txt

@@ -1,0 +1,36 @@
+# The tiny synthetic dataset (ml-synth --preset tiny): the pipeline smoke
+# test's grid, a few seconds a stage. Same structure as synth.mk, smaller.
+
+DATA ?= data/synth_tiny
+SYNTH_PRESET ?= tiny
+SYNTH_SEED ?= 1
+SYNTH_OPTIONS ?=
+
+THRESHOLDS := aachen
+CONDITION_FIELD := 2
+
+POISSON_DEPTHS := 7 8
+POISSON_OPTIONS := --trim 5 --point_weight 1 --samples_per_node 1.5 --color 32
+COMPACT_BASE := p8
+COMPACT_OPTIONS := --ratio 0.2 --preserve_boundary
+MESHES := gt $(addprefix p,$(POISSON_DEPTHS)) $(COMPACT_BASE)c
+MESH_FILE_gt := $(DATA)/gt/scene.ply
+AO_OPTIONS := --rays 16
+
+MAX_SIDE := 320
+RENDER_OPTIONS := --spp 1
+STYLES_DEFAULT := colored tricolor
+STYLES_gt := textured tricolor ao
+
+FEATURE := sift
+FEATURE_OPTIONS := --max_keypoints 2048 --max_side $(MAX_SIDE) --root_sift
+TOP_K := 5
+PAIRS_SOURCE := gt
+RETRIEVE_OPTIONS := --clusters 16
+MATCH_OPTIONS := --ratio 0.8
+
+LOCALIZE_OPTIONS := --top_k $(TOP_K) --max_error_px 8 --pa_half_extent 1 --pa_step 0.25 --seed 0
+
+TABLE2_MESH := gt
+TABLE2_STRATEGIES := I I_C_PA M_PA T_PA
+TABLE4_STRATEGY := I_PA
