@@ -25,6 +25,7 @@ add_library(meshloc_mesh STATIC
   point_cloud.cc
   progress.cc
   rigid3.cc
+  subprocess.cc
   xyz_io.cc
 )
 add_library(meshloc::mesh ALIAS meshloc_mesh)

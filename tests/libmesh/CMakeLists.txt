@@ -1,5 +1,5 @@
 meshloc_add_test(core_test SOURCES
-  error_test.cc atomic_file_test.cc hash_test.cc progress_test.cc cli_test.cc json_io_test.cc
+  error_test.cc atomic_file_test.cc hash_test.cc progress_test.cc cli_test.cc json_io_test.cc subprocess_test.cc
   LIBS meshloc::mesh)
 meshloc_add_test(mesh_test SOURCES mesh_test.cc point_cloud_test.cc LIBS meshloc::mesh)
 meshloc_add_test(geometry_test SOURCES camera_test.cc rigid3_test.cc LIBS meshloc::mesh)
