@@ -2,10 +2,11 @@
 # $(WORK_ROOT)/report/, from the evaluations of the grid.
 
 row_label = $(subst _,+,$(1))
-TABLE2_CELLS := $(foreach s,$(TABLE2_STRATEGIES),'$(call row_label,$(s))|photo ($(TABLE2_MESH) depth)|$(W)/eval/$(TABLE2_MESH)_photo_$(FEATURE)_$(s).json')
+TABLE2_CELLS := $(foreach s,$(TABLE2_STRATEGIES),'$(call row_label,$(s))|photos|$(W)/eval/$(TABLE2_MESH)_photo_$(FEATURE)_$(s).json') \
+  $(if $(TABLE2_SFM_STRATEGY),'SfM ($(call row_label,$(TABLE2_SFM_STRATEGY)))|photos|$(W)/eval/sfm_photo_$(FEATURE)_$(TABLE2_SFM_STRATEGY).json')
 TABLE4_CELLS := $(foreach m,$(MESHES),$(foreach src,photo $(call styles_of,$(m)),'$(m)|$(src)|$(W)/eval/$(m)_$(src)_$(FEATURE)_$(TABLE4_STRATEGY).json'))
 
-$(REPORT_DIR)/$(DATASET)_table2.md: $(foreach s,$(TABLE2_STRATEGIES),$(W)/eval/$(TABLE2_MESH)_photo_$(FEATURE)_$(s).json) $(BIN)/ml-report
+$(REPORT_DIR)/$(DATASET)_table2.md: $(foreach e,$(TABLE2_EXPERIMENTS),$(W)/eval/$(e).json) $(BIN)/ml-report
 	@mkdir -p $(@D)
 	$(BIN)/ml-report --title '$(DATASET): match strategies ($(FEATURE), real database photos, depth from $(TABLE2_MESH))' \
 	  $(addprefix --cell ,$(TABLE2_CELLS)) --quiet --output $(@:.md=) > /dev/null

@@ -50,5 +50,8 @@ LOCALIZE_OPTIONS := --top_k $(TOP_K) --max_error_px 12 --pa_half_extent 1 --pa_s
 # Table 2 (match strategies) on real photos lifted with the depth of this mesh.
 TABLE2_MESH := p9
 TABLE2_STRATEGIES := I I_C I_PA I_C_PA M_PA M_C_PA T_PA T_C_PA
+# The SfM baseline's row (ml-sfm, then lifting from its points3D).
+SFM_OPTIONS := --pairs_per_image 20
+TABLE2_SFM_STRATEGY := I_PA
 # Table 4 (photos vs renderings of every mesh) with this strategy.
 TABLE4_STRATEGY := I_PA

@@ -33,4 +33,6 @@ LOCALIZE_OPTIONS := --top_k $(TOP_K) --max_error_px 8 --pa_half_extent 1 --pa_st
 
 TABLE2_MESH := gt
 TABLE2_STRATEGIES := I I_C_PA M_PA T_PA
+SFM_OPTIONS := --pairs_per_image 5
+TABLE2_SFM_STRATEGY := I_PA
 TABLE4_STRATEGY := I_PA
