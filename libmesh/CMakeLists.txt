@@ -8,6 +8,12 @@ add_library(meshloc_mesh STATIC
   camera.cc
   cli.cc
   colmap_model.cc
+  dataset_import.cc
+  dataset_import_12scenes.cc
+  dataset_import_aachen.cc
+  dataset_import_colmap.cc
+  dataset_manifest.cc
+  dataset_verify.cc
   depth_map_io.cc
   draco_io.cc
   error.cc

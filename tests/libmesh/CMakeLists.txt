@@ -7,4 +7,5 @@ meshloc_add_test(ply_io_test SOURCES ply_io_test.cc LIBS meshloc::mesh OpenMeshC
 meshloc_add_test(mesh_formats_test SOURCES obj_io_test.cc off_io_test.cc xyz_io_test.cc draco_io_test.cc mesh_io_test.cc
   LIBS meshloc::mesh OpenMeshCore CGAL::CGAL)
 meshloc_add_test(colmap_model_test SOURCES colmap_model_test.cc hloc_lists_test.cc LIBS meshloc::mesh)
+meshloc_add_test(dataset_test SOURCES dataset_manifest_test.cc dataset_verify_test.cc dataset_import_test.cc LIBS meshloc::mesh)
 meshloc_add_test(image_io_test SOURCES image_io_test.cc depth_map_io_test.cc LIBS meshloc::mesh OpenEXR::OpenEXR OpenImageIO::OpenImageIO)
