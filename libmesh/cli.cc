@@ -49,8 +49,9 @@ std::optional<int> ToolCli::Parse(int argc, const char* const* argv) {
   try {
     app_.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    // --help and --version arrive here as "errors" with exit code 0.
-    return app_.exit(e);
+    // --help and --version arrive here as "errors" with exit code 0; every
+    // usage error exits 2 (CLI11's own codes, 105-ish, mean nothing to a shell).
+    return app_.exit(e) == 0 ? 0 : 2;
   }
   try {
     SetLogLevel(quiet_ && log_level_ == "info" ? "warn" : log_level_);

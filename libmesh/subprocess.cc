@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <vector>
 
 #include "libmesh/error.h"
 
@@ -84,21 +85,30 @@ ProcessResult RunProcess(const std::vector<std::string>& argv, size_t max_output
   return result;
 }
 
+void ThrowProcessFailure(const std::vector<std::string>& argv, const ProcessResult& result, const std::string& what) {
+  // The last few lines say why; the whole log would drown the message.
+  // Stack traces (glog's "    @ 0x..." frames, as COLMAP prints on a failed
+  // CHECK) say nothing to a user and would push the reason out.
+  std::vector<std::string> lines;
+  size_t begin = 0;
+  while (begin < result.output.size()) {
+    size_t end = result.output.find('\n', begin);
+    if (end == std::string::npos) end = result.output.size();
+    std::string line = result.output.substr(begin, end - begin);
+    begin = end + 1;
+    if (line.empty() || line.rfind("    @ ", 0) == 0 || line.rfind("*** ", 0) == 0) continue;
+    lines.push_back(std::move(line));
+  }
+  std::string tail;
+  for (size_t i = lines.size() > 8 ? lines.size() - 8 : 0; i < lines.size(); ++i) tail += "\n" + lines[i];
+  throw Error(
+      ErrorLocation{"", -1, what},
+      argv[0] + " exited with status " + std::to_string(result.exit_code) + " (" + CommandLine(argv) + "):" + tail);
+}
+
 ProcessResult RunProcessOrThrow(const std::vector<std::string>& argv, const std::string& what) {
   ProcessResult result = RunProcess(argv);
-  if (result.exit_code != 0) {
-    // The last few lines say why; the whole log would drown the message.
-    std::string tail = result.output;
-    size_t cut = tail.size();
-    for (int lines = 0; lines < 8 && cut > 0; ++lines) {
-      const size_t nl = tail.rfind('\n', cut - 1);
-      cut = nl == std::string::npos ? 0 : nl;
-    }
-    tail = tail.substr(cut);
-    throw Error(
-        ErrorLocation{"", -1, what},
-        argv[0] + " exited with status " + std::to_string(result.exit_code) + " (" + CommandLine(argv) + "):" + tail);
-  }
+  if (result.exit_code != 0) ThrowProcessFailure(argv, result, what);
   return result;
 }
 

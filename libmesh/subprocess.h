@@ -23,6 +23,11 @@ ProcessResult RunProcess(const std::vector<std::string>& argv, size_t max_output
 // line and the last lines of the child's output.
 ProcessResult RunProcessOrThrow(const std::vector<std::string>& argv, const std::string& what);
 
+// Throws the Error RunProcessOrThrow throws for a failed `result` of `argv`.
+[[noreturn]] void ThrowProcessFailure(const std::vector<std::string>& argv,
+                                      const ProcessResult& result,
+                                      const std::string& what);
+
 // The command line for messages and logs, each argument quoted when needed.
 std::string CommandLine(const std::vector<std::string>& argv);
 

@@ -133,7 +133,7 @@ TEST(ToolCli, HelpAndVersionExitZero) {
   }
 }
 
-TEST(ToolCli, UsageErrorsExitNonZero) {
+TEST(ToolCli, UsageErrorsExitTwo) {
   const auto parse = [](std::vector<const char*> argv) {
     ToolCli cli("ml-foo", "Test tool.");
     FooOptions options;
@@ -143,11 +143,11 @@ TEST(ToolCli, UsageErrorsExitNonZero) {
     ::testing::internal::GetCapturedStderr();
     return code;
   };
-  EXPECT_NE(parse({"ml-foo"}).value_or(0), 0);                                         // --input missing
-  EXPECT_NE(parse({"ml-foo", "--input", "a", "--depth", "40"}).value_or(0), 0);        // out of range
-  EXPECT_NE(parse({"ml-foo", "--input", "a", "--depth", "deep"}).value_or(0), 0);      // not a number
-  EXPECT_NE(parse({"ml-foo", "--input", "a", "--no_such_flag"}).value_or(0), 0);       // unknown flag
-  EXPECT_NE(parse({"ml-foo", "--input", "a", "--log_level", "loud"}).value_or(0), 0);  // bad level
+  EXPECT_EQ(parse({"ml-foo"}).value_or(0), 2);                                         // --input missing
+  EXPECT_EQ(parse({"ml-foo", "--input", "a", "--depth", "40"}).value_or(0), 2);        // out of range
+  EXPECT_EQ(parse({"ml-foo", "--input", "a", "--depth", "deep"}).value_or(0), 2);      // not a number
+  EXPECT_EQ(parse({"ml-foo", "--input", "a", "--no_such_flag"}).value_or(0), 2);       // unknown flag
+  EXPECT_EQ(parse({"ml-foo", "--input", "a", "--log_level", "loud"}).value_or(0), 2);  // bad level
 }
 
 TEST(RunTool, ErrorBecomesOneLineAndExitOne) {
