@@ -6,7 +6,11 @@ add_library(meshloc_render STATIC
   render.cc
   render_cache.cc
   scene.cc
+  seam_leveling.cc
   texture.cc
+  texture_atlas.cc
+  texture_baker.cc
+  view_selection.cc
 )
 add_library(meshloc::render ALIAS meshloc_render)
 set_target_properties(meshloc_render PROPERTIES EXPORT_NAME render OUTPUT_NAME meshloc_render)

@@ -1,6 +1,9 @@
 meshloc_add_test(render_test SOURCES
   scene_test.cc render_test.cc ao_baker_test.cc render_cache_test.cc
   LIBS meshloc::render)
+meshloc_add_test(texture_test SOURCES
+  texture_atlas_test.cc texture_baker_test.cc view_selection_test.cc
+  LIBS meshloc::render)
 # Runs the built ml-ao / ml-render (MESHLOC_BIN).
 meshloc_add_test(render_tools_test SOURCES tools_test.cc LIBS meshloc::mesh)
 add_dependencies(render_tools_test ml-ao ml-render)

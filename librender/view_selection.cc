@@ -1,0 +1,613 @@
+#include "librender/view_selection.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "libmesh/error.h"
+#include "libmesh/image_io.h"
+
+// GCC 12 reports -Wmaybe-uninitialized inside Boost.Graph's edge iterators
+// (their boost::optional storage) when the max-flow is inlined; a false
+// positive in the library's code, silenced for its headers only.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <boost/graph/adjacency_list.hpp>
+#include <boost/graph/boykov_kolmogorov_max_flow.hpp>
+#pragma GCC diagnostic pop
+
+namespace meshloc::render {
+namespace {
+
+using mesh::Vec3f;
+
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// Gray image and its Sobel gradient magnitude in gray levels per pixel (the
+// Sobel kernels sum |weights| to 8 per axis, hence the division), border
+// pixels clamped.
+std::vector<float> GradientMagnitude(const mesh::ImageU8& image) {
+  const int w = image.width;
+  const int h = image.height;
+  std::vector<float> gray(size_t(w) * h);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const int c = image.channels;
+      const uint8_t* p = &image.at(x, y, 0);
+      gray[size_t(y) * w + x] = c >= 3 ? 0.299f * p[0] + 0.587f * p[1] + 0.114f * p[2] : p[0];
+    }
+  }
+  std::vector<float> grad(gray.size());
+  auto g = [&](int x, int y) { return gray[size_t(std::clamp(y, 0, h - 1)) * w + std::clamp(x, 0, w - 1)]; };
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const float gx =
+          (g(x + 1, y - 1) + 2 * g(x + 1, y) + g(x + 1, y + 1)) - (g(x - 1, y - 1) + 2 * g(x - 1, y) + g(x - 1, y + 1));
+      const float gy =
+          (g(x - 1, y + 1) + 2 * g(x, y + 1) + g(x + 1, y + 1)) - (g(x - 1, y - 1) + 2 * g(x, y - 1) + g(x + 1, y - 1));
+      grad[size_t(y) * w + x] = std::sqrt(gx * gx + gy * gy) / 8.0f;
+    }
+  }
+  return grad;
+}
+
+// True when nothing lies between the camera centre and `point` (up to a
+// relative depth tolerance of 1e-4, so the face the point lies on does not
+// occlude it).
+bool Unoccluded(RTCScene scene, const Vec3f& center, const Vec3f& point) {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRay ray;
+  const Vec3f d = point - center;
+  ray.org_x = center.x();
+  ray.org_y = center.y();
+  ray.org_z = center.z();
+  ray.dir_x = d.x();
+  ray.dir_y = d.y();
+  ray.dir_z = d.z();
+  ray.tnear = 0.0f;
+  ray.tfar = 1.0f - 1e-4f;  // t is in units of d: the point sits at t = 1
+  ray.time = 0.0f;
+  ray.mask = kRayMaskAll;
+  ray.id = 0;
+  ray.flags = 0;
+  rtcOccluded1(scene, &context, &ray);
+  return ray.tfar >= 0.0f;  // rtcOccluded sets tfar to -inf on a hit
+}
+
+struct ViewStats {
+  uint64_t occluded = 0;
+  uint64_t rays = 0;
+};
+
+std::vector<ViewCandidate> CandidatesOfView(const Scene& scene,
+                                            const TextureView& view,
+                                            const ViewSelectionOptions& options,
+                                            ViewStats* stats) {
+  const mesh::ImageU8 image = mesh::ReadImageU8(view.path);
+  const Camera& camera = view.camera;
+  ThrowUnless(uint64_t(image.width) == camera.width && uint64_t(image.height) == camera.height,
+              {view.path, -1, "image " + view.name},
+              "image is " + std::to_string(image.width) + "x" + std::to_string(image.height) + " but its camera is " +
+                  std::to_string(camera.width) + "x" + std::to_string(camera.height));
+  const std::vector<float> grad = GradientMagnitude(image);
+  const mesh::Mesh& m = scene.mesh();
+  const Eigen::Matrix3d rotation = view.cam_from_world.rotation.toRotationMatrix();
+  const Eigen::Vector3d& translation = view.cam_from_world.translation;
+  const Vec3f center = CameraCenter(view.cam_from_world).cast<float>();
+  const double cos_max = std::cos(options.max_view_angle_deg * std::numbers::pi / 180.0);
+  const double border = options.border_px;
+  const int w = image.width;
+  const int h = image.height;
+  std::vector<ViewCandidate> out;
+  for (uint32_t f = 0; f < m.NumFaces(); ++f) {
+    const mesh::Face& face = m.faces[f];
+    const Vec3f n = scene.FaceNormal(f);
+    if (n.squaredNorm() < 0.5f) continue;
+    const Vec3f& p0 = m.positions[face[0]];
+    const Vec3f& p1 = m.positions[face[1]];
+    const Vec3f& p2 = m.positions[face[2]];
+    const Vec3f centroid = (p0 + p1 + p2) / 3.0f;
+    const Vec3f to_camera = center - centroid;
+    const float dist = to_camera.norm();
+    if (!(dist > 0.0f) || n.dot(to_camera) < cos_max * dist) continue;
+    Eigen::Vector2d px[3];
+    bool inside = true;
+    for (int k = 0; k < 3 && inside; ++k) {
+      const Eigen::Vector3d x_cam = rotation * m.positions[face[k]].cast<double>() + translation;
+      const auto p = camera.ProjectPoint(x_cam);
+      inside = p.has_value() && p->x() >= border && p->y() >= border && p->x() <= w - border && p->y() <= h - border;
+      if (inside) px[k] = *p;
+    }
+    if (!inside) continue;
+    const double area2 = (px[1] - px[0]).x() * (px[2] - px[0]).y() - (px[1] - px[0]).y() * (px[2] - px[0]).x();
+    if (std::abs(area2) < 1e-12) continue;
+    // Occlusion: centroid and the corners moved 10 % towards it.
+    bool visible = Unoccluded(scene.rtc_scene(), center, centroid);
+    stats->rays += 1;
+    for (int k = 0; k < 3 && visible; ++k) {
+      visible = Unoccluded(scene.rtc_scene(), center, m.positions[face[k]] + 0.1f * (centroid - m.positions[face[k]]));
+      stats->rays += 1;
+    }
+    if (!visible) {
+      ++stats->occluded;
+      continue;
+    }
+    // Pixel centres inside the projected triangle (edge functions with the
+    // triangle's orientation).
+    const double sign = area2 > 0 ? 1.0 : -1.0;
+    const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({px[0].x(), px[1].x(), px[2].x()}) - 0.5)));
+    const int x1 = std::min(w - 1, static_cast<int>(std::floor(std::max({px[0].x(), px[1].x(), px[2].x()}) - 0.5)));
+    const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({px[0].y(), px[1].y(), px[2].y()}) - 0.5)));
+    const int y1 = std::min(h - 1, static_cast<int>(std::floor(std::max({px[0].y(), px[1].y(), px[2].y()}) - 0.5)));
+    double grad_sum = 0.0;
+    Eigen::Vector3d color_sum = Eigen::Vector3d::Zero();
+    int covered = 0;
+    auto edge = [&](int a, int b, double x, double y) {
+      return sign * ((px[b].x() - px[a].x()) * (y - px[a].y()) - (px[b].y() - px[a].y()) * (x - px[a].x()));
+    };
+    const int channels = image.channels;
+    auto add_pixel = [&](int x, int y) {
+      grad_sum += grad[size_t(y) * w + x];
+      for (int c = 0; c < 3; ++c) color_sum[c] += image.at(x, y, channels >= 3 ? c : 0);
+      ++covered;
+    };
+    for (int y = y0; y <= y1; ++y) {
+      for (int x = x0; x <= x1; ++x) {
+        const double cx = x + 0.5;
+        const double cy = y + 0.5;
+        if (edge(0, 1, cx, cy) >= 0 && edge(1, 2, cx, cy) >= 0 && edge(2, 0, cx, cy) >= 0) add_pixel(x, y);
+      }
+    }
+    if (covered == 0) {  // smaller than a pixel: the pixel under its centroid
+      const Eigen::Vector2d c = (px[0] + px[1] + px[2]) / 3.0;
+      add_pixel(std::clamp(static_cast<int>(c.x()), 0, w - 1), std::clamp(static_cast<int>(c.y()), 0, h - 1));
+    }
+    ViewCandidate candidate;
+    candidate.face = f;
+    candidate.projected_area = static_cast<float>(std::abs(area2) / 2.0);
+    candidate.quality = static_cast<float>(candidate.projected_area * (grad_sum / covered + options.gradient_floor));
+    candidate.mean_color = (color_sum / covered).cast<float>();
+    if (candidate.quality > 0.0f) out.push_back(candidate);
+  }
+  return out;
+}
+
+// ---- Alpha-expansion with Boykov-Kolmogorov max-flow ----
+
+using Traits = boost::adjacency_list_traits<boost::vecS, boost::vecS, boost::directedS>;
+struct FlowVertex {
+  boost::default_color_type color = boost::white_color;
+  int64_t distance = 0;
+  Traits::edge_descriptor predecessor;
+};
+struct FlowEdge {
+  int64_t capacity = 0;
+  int64_t residual = 0;
+  Traits::edge_descriptor reverse;
+};
+using FlowGraph = boost::adjacency_list<boost::vecS, boost::vecS, boost::directedS, FlowVertex, FlowEdge>;
+
+void AddFlowEdge(FlowGraph* g, size_t u, size_t v, int64_t capacity, int64_t reverse_capacity) {
+  const auto e = boost::add_edge(u, v, *g).first;
+  const auto r = boost::add_edge(v, u, *g).first;
+  (*g)[e].capacity = capacity;
+  (*g)[r].capacity = reverse_capacity;
+  (*g)[e].reverse = r;
+  (*g)[r].reverse = e;
+}
+
+// Costs in fixed point so that the max-flow is exact and reproducible.
+constexpr double kCostScale = 1 << 20;
+constexpr int64_t kForbidden = std::numeric_limits<int64_t>::max() / 4;
+
+class ExpansionSolver {
+ public:
+  ExpansionSolver(size_t num_faces,
+                  const std::vector<FaceEdge>& edges,
+                  const std::vector<std::vector<ViewCandidate>>& candidates,
+                  double smoothness_weight)
+      : num_faces_(num_faces), candidates_(candidates) {
+    potts_ = static_cast<int64_t>(std::llround(smoothness_weight * kCostScale));
+    untextured_ = static_cast<int64_t>(std::llround(kUntexturedCost * kCostScale));
+    // Adjacency (CSR), one entry per shared edge.
+    adj_offsets_.assign(num_faces + 1, 0);
+    for (const FaceEdge& e : edges) {
+      ++adj_offsets_[e.f0 + 1];
+      ++adj_offsets_[e.f1 + 1];
+    }
+    for (size_t f = 0; f < num_faces; ++f) adj_offsets_[f + 1] += adj_offsets_[f];
+    adj_.resize(adj_offsets_.back());
+    std::vector<size_t> fill(adj_offsets_.begin(), adj_offsets_.end() - 1);
+    for (const FaceEdge& e : edges) {
+      adj_[fill[e.f0]++] = e.f1;
+      adj_[fill[e.f1]++] = e.f0;
+    }
+    // Data costs per face (CSR over views, ascending view index).
+    std::vector<float> best(num_faces, 0.0f);
+    for (const auto& list : candidates) {
+      for (const ViewCandidate& c : list) best[c.face] = std::max(best[c.face], c.quality);
+    }
+    data_offsets_.assign(num_faces + 1, 0);
+    for (const auto& list : candidates) {
+      for (const ViewCandidate& c : list) ++data_offsets_[c.face + 1];
+    }
+    for (size_t f = 0; f < num_faces; ++f) data_offsets_[f + 1] += data_offsets_[f];
+    data_.resize(data_offsets_.back());
+    fill.assign(data_offsets_.begin(), data_offsets_.end() - 1);
+    for (size_t v = 0; v < candidates.size(); ++v) {
+      for (const ViewCandidate& c : candidates[v]) {
+        const double cost = 1.0 - static_cast<double>(c.quality) / best[c.face];
+        data_[fill[c.face]++] = {static_cast<int32_t>(v), static_cast<int64_t>(std::llround(cost * kCostScale))};
+      }
+    }
+    // Start from each face's best view.
+    labels_.assign(num_faces, -1);
+    for (size_t f = 0; f < num_faces; ++f) {
+      int64_t lowest = untextured_;
+      for (size_t i = data_offsets_[f]; i < data_offsets_[f + 1]; ++i) {
+        if (data_[i].second < lowest) {
+          lowest = data_[i].second;
+          labels_[f] = data_[i].first;
+        }
+      }
+    }
+    node_of_.assign(num_faces, -1);
+  }
+
+  int64_t Data(size_t f, int32_t label) const {
+    if (label < 0) return untextured_;
+    // Candidates are few per face: a linear scan beats a search.
+    for (size_t i = data_offsets_[f]; i < data_offsets_[f + 1]; ++i) {
+      if (data_[i].first == label) return data_[i].second;
+    }
+    return kForbidden;
+  }
+  int64_t Pair(int32_t a, int32_t b) const { return a == b ? 0 : potts_; }
+
+  int64_t Energy() const {
+    int64_t e = 0;
+    for (size_t f = 0; f < num_faces_; ++f) {
+      e += Data(f, labels_[f]);
+      for (size_t i = adj_offsets_[f]; i < adj_offsets_[f + 1]; ++i) {
+        if (adj_[i] > f) e += Pair(labels_[f], labels_[adj_[i]]);
+      }
+    }
+    return e;
+  }
+
+  // One expansion move towards `alpha` (-1 = untextured); returns the
+  // energy change (<= 0) and applies the move when it lowers the energy.
+  int64_t Expand(int32_t alpha) {
+    active_.clear();
+    if (alpha < 0) {
+      for (uint32_t f = 0; f < num_faces_; ++f) {
+        if (labels_[f] != alpha) active_.push_back(f);
+      }
+    } else {
+      for (const ViewCandidate& c : candidates_[alpha]) {
+        if (labels_[c.face] != alpha) active_.push_back(c.face);
+      }
+    }
+    if (active_.empty()) return 0;
+    for (size_t i = 0; i < active_.size(); ++i) node_of_[active_[i]] = static_cast<int32_t>(i);
+    const size_t n = active_.size();
+    std::vector<int64_t> e0(n), e1(n);  // cost of keeping / of taking alpha
+    FlowGraph g(n + 2);
+    const size_t source = n;
+    const size_t sink = n + 1;
+    auto add_unary = [&](size_t p, int64_t delta) {  // delta added to E(x_p = 1) - E(x_p = 0)
+      if (delta > 0) {
+        e1[p] += delta;
+      } else {
+        e0[p] -= delta;
+      }
+    };
+    for (size_t p = 0; p < n; ++p) {
+      const uint32_t f = active_[p];
+      e0[p] += Data(f, labels_[f]);
+      e1[p] += Data(f, alpha);
+      for (size_t i = adj_offsets_[f]; i < adj_offsets_[f + 1]; ++i) {
+        const uint32_t h = adj_[i];
+        const int32_t q = node_of_[h];
+        if (q < 0) {
+          e0[p] += Pair(labels_[f], labels_[h]);
+          e1[p] += Pair(alpha, labels_[h]);
+        } else if (static_cast<size_t>(q) > p) {
+          // E(0,0) = A, E(0,1) = B, E(1,0) = C, E(1,1) = 0 (Kolmogorov and
+          // Zabih 2004): A + (C - A) x_p - C x_q + (B + C - A)(1 - x_p) x_q.
+          const int64_t a = Pair(labels_[f], labels_[h]);
+          const int64_t b = Pair(labels_[f], alpha);
+          const int64_t c = Pair(alpha, labels_[h]);
+          add_unary(p, c - a);
+          add_unary(static_cast<size_t>(q), -c);
+          AddFlowEdge(&g, p, static_cast<size_t>(q), b + c - a, 0);
+        }
+      }
+    }
+    // x_p = 1 (take alpha) <=> p on the sink side: s->p is cut then.
+    for (size_t p = 0; p < n; ++p) {
+      const int64_t low = std::min(e0[p], e1[p]);
+      AddFlowEdge(&g, source, p, e1[p] - low, 0);
+      AddFlowEdge(&g, p, sink, e0[p] - low, 0);
+    }
+    boost::boykov_kolmogorov_max_flow(g,
+                                      boost::get(&FlowEdge::capacity, g),
+                                      boost::get(&FlowEdge::residual, g),
+                                      boost::get(&FlowEdge::reverse, g),
+                                      boost::get(&FlowVertex::predecessor, g),
+                                      boost::get(&FlowVertex::color, g),
+                                      boost::get(&FlowVertex::distance, g),
+                                      boost::get(boost::vertex_index, g),
+                                      source,
+                                      sink);
+    // The energy change of the move, from the faces that change.
+    std::vector<uint8_t> take(n);
+    for (size_t p = 0; p < n; ++p) take[p] = g[p].color != boost::black_color && e1[p] < kForbidden;
+    int64_t delta = 0;
+    for (size_t p = 0; p < n; ++p) {
+      if (!take[p]) continue;
+      const uint32_t f = active_[p];
+      delta += Data(f, alpha) - Data(f, labels_[f]);
+      for (size_t i = adj_offsets_[f]; i < adj_offsets_[f + 1]; ++i) {
+        const uint32_t h = adj_[i];
+        const int32_t q = node_of_[h];
+        const bool h_takes = q >= 0 && take[q];
+        if (h_takes && h < f) continue;  // counted from the other side
+        const int32_t h_new = h_takes ? alpha : labels_[h];
+        delta += Pair(alpha, h_new) - Pair(labels_[f], labels_[h]);
+      }
+    }
+    if (delta < 0) {
+      for (size_t p = 0; p < n; ++p) {
+        if (take[p]) labels_[active_[p]] = alpha;
+      }
+    }
+    for (uint32_t f : active_) node_of_[f] = -1;
+    return std::min<int64_t>(delta, 0);
+  }
+
+  const std::vector<int32_t>& labels() const { return labels_; }
+
+ private:
+  size_t num_faces_;
+  const std::vector<std::vector<ViewCandidate>>& candidates_;
+  int64_t potts_ = 0;
+  int64_t untextured_ = 0;
+  std::vector<size_t> adj_offsets_;
+  std::vector<uint32_t> adj_;
+  std::vector<size_t> data_offsets_;
+  std::vector<std::pair<int32_t, int64_t>> data_;
+  std::vector<int32_t> labels_;
+  std::vector<int32_t> node_of_;
+  std::vector<uint32_t> active_;
+};
+
+}  // namespace
+
+std::vector<FaceEdge> InteriorEdges(const mesh::Mesh& mesh) {
+  struct HalfEdge {
+    uint32_t v0, v1, face;
+  };
+  std::vector<HalfEdge> half;
+  half.reserve(mesh.NumFaces() * 3);
+  for (uint32_t f = 0; f < mesh.NumFaces(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = mesh.faces[f][k];
+      const uint32_t b = mesh.faces[f][(k + 1) % 3];
+      if (a != b) half.push_back({std::min(a, b), std::max(a, b), f});
+    }
+  }
+  std::sort(half.begin(), half.end(), [](const HalfEdge& x, const HalfEdge& y) {
+    return std::tie(x.v0, x.v1, x.face) < std::tie(y.v0, y.v1, y.face);
+  });
+  std::vector<FaceEdge> edges;
+  for (size_t i = 0; i < half.size();) {
+    size_t j = i;
+    while (j < half.size() && half[j].v0 == half[i].v0 && half[j].v1 == half[i].v1) ++j;
+    for (size_t a = i; a < j; ++a) {
+      for (size_t b = a + 1; b < j; ++b) {
+        if (half[a].face != half[b].face) edges.push_back({half[i].v0, half[i].v1, half[a].face, half[b].face});
+      }
+    }
+    i = j;
+  }
+  return edges;
+}
+
+void ViewSelectionOptions::Check() const {
+  ThrowUnless(std::isfinite(max_view_angle_deg) && max_view_angle_deg > 0 && max_view_angle_deg < 90,
+              {"", -1, "max_view_angle_deg"},
+              "must be in (0, 90)");
+  ThrowUnless(std::isfinite(gradient_floor) && gradient_floor >= 0, {"", -1, "gradient_floor"}, "must be >= 0");
+  ThrowUnless(std::isfinite(border_px) && border_px >= 0, {"", -1, "border_px"}, "must be >= 0");
+  ThrowUnless(std::isfinite(smoothness_weight) && smoothness_weight >= 0 && smoothness_weight <= 1e3,
+              {"", -1, "smoothness_weight"},
+              "must be in [0, 1000]");
+  ThrowUnless(max_cycles >= 1, {"", -1, "max_cycles"}, "must be >= 1");
+  ThrowUnless(std::isfinite(outlier_threshold) && outlier_threshold > 0, {"", -1, "outlier_threshold"}, "must be > 0");
+  ThrowUnless(num_threads >= 0, {"", -1, "num_threads"}, "must be >= 0 (0 = all cores)");
+}
+
+Json ViewSelectionOptions::ToJson() const {
+  return Json{{"max_view_angle_deg", max_view_angle_deg},
+              {"gradient_floor", gradient_floor},
+              {"border_px", border_px},
+              {"smoothness_weight", smoothness_weight},
+              {"max_cycles", max_cycles},
+              {"outlier_rejection", outlier_rejection},
+              {"outlier_threshold", outlier_threshold}};
+}
+
+Json ViewSelectionReport::ToJson() const {
+  return Json{{"num_views", num_views},
+              {"num_faces", num_faces},
+              {"num_candidates", num_candidates},
+              {"occluded_candidates", occluded_candidates},
+              {"outliers_rejected", outliers_rejected},
+              {"untextured_faces", untextured_faces},
+              {"occlusion_rays", occlusion_rays},
+              {"initial_energy", initial_energy},
+              {"final_energy", final_energy},
+              {"cycles", cycles},
+              {"candidates_seconds", candidates_seconds},
+              {"optimize_seconds", optimize_seconds}};
+}
+
+std::vector<std::vector<ViewCandidate>> ComputeViewCandidates(const Scene& scene,
+                                                              const std::vector<TextureView>& views,
+                                                              const ViewSelectionOptions& options,
+                                                              ViewSelectionReport* report,
+                                                              const ProgressCallback& progress) {
+  options.Check();
+  const auto start = std::chrono::steady_clock::now();
+  for (const TextureView& view : views) view.camera.Check(view.name);
+  std::vector<std::vector<ViewCandidate>> candidates(views.size());
+  std::vector<ViewStats> stats(views.size());
+  std::atomic<uint64_t> done{0};
+  tbb::task_arena arena(options.num_threads > 0 ? options.num_threads : tbb::task_arena::automatic);
+  arena.execute([&] {
+    tbb::parallel_for(size_t{0}, views.size(), [&](size_t v) {
+      candidates[v] = CandidatesOfView(scene, views[v], options, &stats[v]);
+      const uint64_t now = ++done;
+      if (progress) progress(now, views.size());
+    });
+  });
+  if (report != nullptr) {
+    report->num_views = views.size();
+    report->num_faces = scene.mesh().NumFaces();
+    report->num_candidates = 0;
+    report->occluded_candidates = 0;
+    report->occlusion_rays = 0;
+    for (size_t v = 0; v < views.size(); ++v) {
+      report->num_candidates += candidates[v].size();
+      report->occluded_candidates += stats[v].occluded;
+      report->occlusion_rays += stats[v].rays;
+    }
+    report->candidates_seconds = SecondsSince(start);
+  }
+  return candidates;
+}
+
+void RejectOutlierViews(size_t num_faces,
+                        const ViewSelectionOptions& options,
+                        std::vector<std::vector<ViewCandidate>>* candidates,
+                        ViewSelectionReport* report) {
+  options.Check();
+  // Per face, its (view, position in that view's list).
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> by_face(num_faces);
+  for (size_t v = 0; v < candidates->size(); ++v) {
+    const auto& list = (*candidates)[v];
+    for (size_t i = 0; i < list.size(); ++i) {
+      by_face[list[i].face].push_back({static_cast<uint32_t>(v), static_cast<uint32_t>(i)});
+    }
+  }
+  std::vector<std::vector<uint8_t>> drop(candidates->size());
+  for (size_t v = 0; v < candidates->size(); ++v) drop[v].assign((*candidates)[v].size(), 0);
+  uint64_t rejected = 0;
+  for (size_t f = 0; f < num_faces; ++f) {
+    const auto& views = by_face[f];
+    // A covariance needs more samples than dimensions.
+    if (views.size() <= 3) continue;
+    std::vector<Eigen::Vector3d> colors;
+    for (auto [v, i] : views) colors.push_back((*candidates)[v][i].mean_color.cast<double>() / 255.0);
+    // Mean-shift with a Gaussian kernel of the (weighted) covariance,
+    // started from all views: the outliers' weights fall each round, so the
+    // fit converges onto the consistent majority.
+    std::vector<double> weight(colors.size(), 1.0);
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Identity();
+    for (int round = 0; round < 20; ++round) {
+      double total = 0.0;
+      Eigen::Vector3d next_mean = Eigen::Vector3d::Zero();
+      for (size_t k = 0; k < colors.size(); ++k) {
+        next_mean += weight[k] * colors[k];
+        total += weight[k];
+      }
+      if (!(total > 1e-12)) break;
+      next_mean /= total;
+      Eigen::Matrix3d next_cov = Eigen::Matrix3d::Zero();
+      for (size_t k = 0; k < colors.size(); ++k) {
+        next_cov += weight[k] * (colors[k] - next_mean) * (colors[k] - next_mean).transpose();
+      }
+      // A floor of (1/255)^2 per channel: the quantization of 8-bit colors.
+      next_cov = next_cov / total + Eigen::Matrix3d::Identity() * (1.0 / (255.0 * 255.0));
+      const bool converged = round > 0 && (next_mean - mean).norm() < 1e-6;
+      mean = next_mean;
+      cov = next_cov;
+      if (converged) break;
+      const Eigen::Matrix3d inverse = cov.inverse();
+      for (size_t k = 0; k < colors.size(); ++k) {
+        const Eigen::Vector3d d = colors[k] - mean;
+        weight[k] = std::exp(-0.5 * d.dot(inverse * d));
+      }
+    }
+    const Eigen::Matrix3d inverse = cov.inverse();
+    const double norm = 1.0 / std::sqrt(std::pow(2.0 * std::numbers::pi, 3) * cov.determinant());
+    std::vector<std::pair<uint32_t, uint32_t>> inliers;
+    for (size_t k = 0; k < colors.size(); ++k) {
+      const Eigen::Vector3d d = colors[k] - mean;
+      if (norm * std::exp(-0.5 * d.dot(inverse * d)) >= options.outlier_threshold) inliers.push_back(views[k]);
+    }
+    // Keep everything when nothing is consistent (no majority to trust).
+    if (inliers.empty()) continue;
+    if (inliers.size() == by_face[f].size()) continue;
+    std::sort(inliers.begin(), inliers.end());
+    for (auto vi : by_face[f]) {
+      if (!std::binary_search(inliers.begin(), inliers.end(), vi)) {
+        drop[vi.first][vi.second] = 1;
+        ++rejected;
+      }
+    }
+  }
+  for (size_t v = 0; v < candidates->size(); ++v) {
+    auto& list = (*candidates)[v];
+    size_t out = 0;
+    for (size_t i = 0; i < list.size(); ++i) {
+      if (!drop[v][i]) list[out++] = list[i];
+    }
+    list.resize(out);
+  }
+  if (report != nullptr) report->outliers_rejected = rejected;
+}
+
+std::vector<int32_t> SelectViews(const mesh::Mesh& mesh,
+                                 const std::vector<FaceEdge>& edges,
+                                 const std::vector<std::vector<ViewCandidate>>& candidates,
+                                 const ViewSelectionOptions& options,
+                                 ViewSelectionReport* report) {
+  options.Check();
+  const auto start = std::chrono::steady_clock::now();
+  ExpansionSolver solver(mesh.NumFaces(), edges, candidates, options.smoothness_weight);
+  const int64_t initial = solver.Energy();
+  int cycles = 0;
+  for (; cycles < options.max_cycles; ++cycles) {
+    int64_t gain = 0;
+    for (int32_t alpha = 0; alpha < static_cast<int32_t>(candidates.size()); ++alpha) gain += solver.Expand(alpha);
+    gain += solver.Expand(-1);
+    if (gain == 0) {
+      ++cycles;
+      break;
+    }
+  }
+  const std::vector<int32_t>& labels = solver.labels();
+  if (report != nullptr) {
+    report->initial_energy = static_cast<double>(initial) / kCostScale;
+    report->final_energy = static_cast<double>(solver.Energy()) / kCostScale;
+    report->cycles = cycles;
+    report->untextured_faces = static_cast<uint64_t>(std::count(labels.begin(), labels.end(), -1));
+    report->optimize_seconds = SecondsSince(start);
+  }
+  return labels;
+}
+
+}  // namespace meshloc::render

@@ -1,0 +1,171 @@
+#include "librender/view_selection.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "librender/texture_atlas.h"
+#include "tests/librender/texture_scenes.h"
+#include "tests/support/test_support.h"
+
+namespace meshloc::render {
+namespace {
+
+using ::testing::HasSubstr;
+using texture_scenes::LookAt;
+
+// Floor [-2, 2]^2 (16 x 16 quads) and, above its centre, a plate
+// [-0.5, 0.5]^2 at z = 1 facing up. Camera A looks straight down from
+// z = 3: the plate hides the floor square [-0.75, 0.75]^2 (the plate
+// scaled by 3 / (3 - 1)), whose grid lines fall exactly on the shadow's
+// border. Camera B looks in obliquely from x = 4 at z = 1.5: its rays to
+// that square pass beside the plate, but it sees the floor smaller than A,
+// so without the visibility test A would be the better view there.
+struct OccluderScene {
+  mesh::Mesh mesh;
+  uint32_t num_floor_faces = 0;
+  std::vector<TextureView> views;
+  testing::ScratchDir dir;
+
+  OccluderScene() {
+    mesh = test_scenes::MakeGrid(-2, 2, -2, 2, 0.0f, 16);
+    num_floor_faces = static_cast<uint32_t>(mesh.NumFaces());
+    test_scenes::Append(test_scenes::MakeGrid(-0.5f, 0.5f, -0.5f, 0.5f, 1.0f, 2), &mesh);
+    mesh.colors.clear();
+    for (const auto& p : mesh.positions) mesh.colors.push_back(texture_scenes::PatternColor(p));
+    const Camera camera = test_scenes::MakePinhole(200, 200, 100.0);
+    const std::vector<Rigid3> poses = {LookAt({0, 0, 3}, {0, 0, 0}, {0, 1, 0}),
+                                       LookAt({4, 0, 1.5}, {0, 0, 0}, {0, 0, 1})};
+    const mesh::ColmapModel model = texture_scenes::WriteDataset(mesh, camera, poses, {}, dir.path());
+    for (const auto& [id, image] : model.images) {
+      views.push_back({image.name, (dir.path() / "images" / image.name).string(), camera, image.cam_from_world});
+    }
+  }
+};
+
+// True when every point of a dense set inside face f (barycentrics >= 0.05)
+// is unoccluded from the view's camera centre.
+bool FullyVisible(const Scene& scene, const TextureView& view, uint32_t f, bool* any_visible) {
+  const mesh::Mesh& m = scene.mesh();
+  const mesh::Vec3f c = CameraCenter(view.cam_from_world).cast<float>();
+  bool all = true;
+  *any_visible = false;
+  for (int i = 0; i <= 6; ++i) {
+    for (int j = 0; i + j <= 6; ++j) {
+      const float b1 = 0.05f + 0.85f * i / 6.0f;
+      const float b2 = 0.05f + 0.85f * j / 6.0f;
+      if (b1 + b2 > 0.95f) continue;
+      const mesh::Vec3f p = (1 - b1 - b2) * m.positions[m.faces[f][0]] + b1 * m.positions[m.faces[f][1]] +
+                            b2 * m.positions[m.faces[f][2]];
+      float t = 0, u = 0, v = 0;
+      const uint32_t hit = IntersectRay(scene, c, p - c, 0.0f, 1.0f - 1e-4f, &t, &u, &v);
+      if (hit == kNoHit) {
+        *any_visible = true;
+      } else {
+        all = false;
+      }
+    }
+  }
+  return all;
+}
+
+TEST(ViewSelection, OccludedFacesAreNeverTexturedFromTheOccludingView) {
+  OccluderScene s;
+  Scene scene(s.mesh);
+  ViewSelectionOptions options;
+  ViewSelectionReport report;
+  auto candidates = ComputeViewCandidates(scene, s.views, options, &report);
+  EXPECT_GT(report.occluded_candidates, 0u);
+  const std::vector<FaceEdge> edges = InteriorEdges(s.mesh);
+  const std::vector<int32_t> labels = SelectViews(s.mesh, edges, candidates, options, &report);
+  ASSERT_EQ(labels.size(), s.mesh.NumFaces());
+  int hidden_from_a = 0;
+  for (uint32_t f = 0; f < s.mesh.NumFaces(); ++f) {
+    bool any_a = false, any_b = false;
+    const bool all_a = FullyVisible(scene, s.views[0], f, &any_a);
+    FullyVisible(scene, s.views[1], f, &any_b);
+    if (!any_a && f < s.num_floor_faces) {
+      ++hidden_from_a;
+      // Seen by B, which is then the only view it may get.
+      EXPECT_EQ(labels[f], 1) << "face " << f;
+    }
+    // Whatever the label, the dense check agrees that the view sees it.
+    if (labels[f] == 0) {
+      EXPECT_TRUE(all_a) << "face " << f;
+    }
+    if (labels[f] == 1) {
+      bool unused = false;
+      EXPECT_TRUE(FullyVisible(scene, s.views[1], f, &unused)) << "face " << f;
+    }
+  }
+  // The shadow square [-0.75, 0.75]^2 is 6 x 6 quads.
+  EXPECT_EQ(hidden_from_a, 72);
+  // A, the closer and head-on view, textures the floor it sees.
+  EXPECT_EQ(labels[0], 0);
+}
+
+TEST(ViewSelection, SmoothnessMergesChartsAndLowersTheEnergy) {
+  OccluderScene s;
+  Scene scene(s.mesh);
+  ViewSelectionOptions options;
+  const auto candidates = ComputeViewCandidates(scene, s.views, options);
+  const std::vector<FaceEdge> edges = InteriorEdges(s.mesh);
+  auto count_charts = [&](double smoothness, ViewSelectionReport* report) {
+    ViewSelectionOptions o = options;
+    o.smoothness_weight = smoothness;
+    const std::vector<int32_t> labels = SelectViews(s.mesh, edges, candidates, o, report);
+    AtlasOptions atlas;
+    return BuildAtlasLayout(s.mesh, edges, labels, s.views, atlas).charts.size();
+  };
+  ViewSelectionReport none, strong;
+  const size_t charts_none = count_charts(0.0, &none);
+  const size_t charts_strong = count_charts(2.0, &strong);
+  EXPECT_LT(charts_strong, charts_none);
+  EXPECT_LE(strong.final_energy, strong.initial_energy);
+  EXPECT_LT(strong.final_energy, strong.initial_energy);  // the best-view start has seams to remove
+  EXPECT_EQ(none.final_energy, none.initial_energy);      // without smoothness the start is optimal
+}
+
+TEST(ViewSelection, PhotoInconsistentViewIsRejected) {
+  // Five views agree on a face's color, a sixth (a passing car) does not.
+  std::vector<std::vector<ViewCandidate>> candidates(6);
+  for (int v = 0; v < 6; ++v) {
+    ViewCandidate c;
+    c.face = 0;
+    c.quality = 1.0f + v;
+    c.mean_color = v == 5 ? Eigen::Vector3f(250, 20, 20) : Eigen::Vector3f(100 + v, 120 - v, 90 + 2 * v);
+    candidates[v].push_back(c);
+  }
+  ViewSelectionOptions options;
+  ViewSelectionReport report;
+  RejectOutlierViews(1, options, &candidates, &report);
+  EXPECT_EQ(report.outliers_rejected, 1u);
+  EXPECT_TRUE(candidates[5].empty());
+  for (int v = 0; v < 5; ++v) EXPECT_EQ(candidates[v].size(), 1u);
+}
+
+TEST(ViewSelection, ImageOfTheWrongSizeNamesTheImage) {
+  OccluderScene s;
+  Scene scene(s.mesh);
+  std::vector<TextureView> views = s.views;
+  views[1].camera = test_scenes::MakePinhole(100, 100, 50.0);
+  const std::string error = testing::ErrorOf([&] { ComputeViewCandidates(scene, views, {}); });
+  EXPECT_THAT(error, HasSubstr("1.png"));
+  EXPECT_THAT(error, HasSubstr("200x200 but its camera is 100x100"));
+}
+
+TEST(ViewSelectionOptions, CheckNamesTheField) {
+  ViewSelectionOptions options;
+  options.max_view_angle_deg = 95;
+  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), HasSubstr("max_view_angle_deg"));
+}
+
+TEST(InteriorEdges, SharedEdgesOfAGrid) {
+  const mesh::Mesh grid = test_scenes::MakeGrid(0, 1, 0, 1, 0.0f, 2);
+  // 2 x 2 quads: 4 diagonals + 4 inner grid edges.
+  EXPECT_EQ(InteriorEdges(grid).size(), 8u);
+}
+
+}  // namespace
+}  // namespace meshloc::render
