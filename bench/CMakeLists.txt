@@ -27,3 +27,7 @@ endif()
 add_executable(pose_bench pose_bench.cc)
 target_link_libraries(pose_bench PRIVATE meshloc::loc ${MESHLOC_OPENCV_LIBS})
 meshloc_set_warnings(pose_bench)
+# matching_bench: MatchFeatures against cv::BFMatcher knnMatch + ratio + mutual.
+add_executable(matching_bench matching_bench.cc)
+target_link_libraries(matching_bench PRIVATE meshloc::loc meshloc_opencv_features2d)
+meshloc_set_warnings(matching_bench)

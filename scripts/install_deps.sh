@@ -20,6 +20,8 @@ packages=(
   libhdf5-dev
   # simplification anchor (bench) and the texturer's graph cut
   libmeshoptimizer-dev libboost-graph-dev
+  # the SfM baseline writes COLMAP's database (libloc/sfm_baseline.cc)
+  libsqlite3-dev
   # OpenImageIO's CMake package lists /usr/include/opencv4 among its include
   # folders, so OpenCV's headers must exist even before libloc uses
   # features2d / calib3d.
