@@ -169,6 +169,7 @@ Json ExtractSiftReport::ToJson() const {
 }
 
 ExtractSiftReport ExtractSiftToFile(const std::string& images_dir,
+                                    const std::string& image_suffix,
                                     const std::vector<std::string>& names,
                                     const std::string& names_source,
                                     const SiftOptions& options,
@@ -184,7 +185,7 @@ ExtractSiftReport ExtractSiftToFile(const std::string& images_dir,
     const ErrorLocation where{names_source, -1, "entry " + std::to_string(i + 1) + " ('" + names[i] + "')"};
     ThrowUnless(!names[i].empty(), where, "empty image name");
     ThrowUnless(seen.insert(names[i]).second, where, "the image is listed twice");
-    const std::filesystem::path file = std::filesystem::path(images_dir) / names[i];
+    const std::filesystem::path file = std::filesystem::path(images_dir) / (names[i] + image_suffix);
     std::error_code ec;
     ThrowUnless(std::filesystem::is_regular_file(file, ec), where, "no such image: " + file.string());
   }
@@ -200,7 +201,7 @@ ExtractSiftReport ExtractSiftToFile(const std::string& images_dir,
     const size_t end = std::min(names.size(), begin + batch_size);
     std::vector<ImageFeatures> batch(end - begin);
     tbb::parallel_for(begin, end, [&](size_t i) {
-      const std::string file = (std::filesystem::path(images_dir) / names[i]).string();
+      const std::string file = (std::filesystem::path(images_dir) / (names[i] + image_suffix)).string();
       try {
         batch[i - begin] = ExtractSift(mesh::ReadImageU8(file), options);
       } catch (const Error& e) {

@@ -67,13 +67,17 @@ struct ExtractSiftReport {
   Json ToJson() const;
 };
 
-// The stage: SIFT on every image `images_dir`/name of `names`,
+// The stage: SIFT on every image `images_dir`/(name + `image_suffix`) of
+// `names`, stored under `name` (a suffix such as ".tricolor.png" reads the
+// renderings ml-render writes beside each other, keyed by the database image
+// names that pairs and models use),
 // `num_threads` images at a time, written to the features.h5 `output_path`
 // atomically (float16 datasets when `float16`). Before any work, throws
 // meshloc::Error naming `names_source` (the list the names came from) and
 // the 1-based entry for an empty or repeated name or an image file that does
 // not exist.
 ExtractSiftReport ExtractSiftToFile(const std::string& images_dir,
+                                    const std::string& image_suffix,
                                     const std::vector<std::string>& names,
                                     const std::string& names_source,
                                     const SiftOptions& options,

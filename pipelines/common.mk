@@ -12,7 +12,7 @@ WORK_ROOT ?= work
 W := $(WORK_ROOT)/$(DATASET)
 REPORT_DIR := $(WORK_ROOT)/report
 BIN := $(abspath $(BUILD_DIR))/bin
-THREADS ?= 0
+THREADS ?= $(shell nproc)
 
 # A failed recipe removes its target, so nothing half-made passes as done.
 .DELETE_ON_ERROR:

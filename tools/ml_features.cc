@@ -41,11 +41,15 @@ int main(int argc, char** argv) {
                        "features.h5 (keypoints with (0,0) at the centre of the top-left pixel, descriptors D x N).");
   namespace loc = meshloc::loc;
   loc::SiftOptions options;
-  std::string images_dir, list_path, queries_path, model_path, output_path;
+  std::string images_dir, image_suffix, list_path, queries_path, model_path, output_path;
   int num_threads = 1;
   bool float16 = false;
   auto& app = cli.app();
   app.add_option("--images", images_dir, "folder the image names are relative to")->required();
+  app.add_option("--image_suffix",
+                 image_suffix,
+                 "appended to each name to find its file, e.g. .tricolor.png for ml-render's renderings; features "
+                 "are still keyed by the name");
   auto* list = app.add_option("--list", list_path, "image list: one name per line (first field)");
   auto* queries = app.add_option("--queries", queries_path, "hloc query list: name MODEL W H params...");
   auto* model = app.add_option("--model", model_path, "COLMAP model folder (text or binary): its images");
@@ -87,7 +91,7 @@ int main(int argc, char** argv) {
     options.Check();
     meshloc::ProgressReporter progress(names.size(), "features", cli.quiet());
     const loc::ExtractSiftReport report = loc::ExtractSiftToFile(
-        images_dir, names, source, options, num_threads, output_path, float16, progress.Callback());
+        images_dir, image_suffix, names, source, options, num_threads, output_path, float16, progress.Callback());
     progress.Done();
     // After the output, so that a failed run leaves nothing behind.
     meshloc::WriteOptionsSidecar(cli, output_path);

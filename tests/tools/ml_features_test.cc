@@ -122,6 +122,28 @@ TEST(MlFeatures, FeaturesRetrievalMatchingEndToEnd) {
   EXPECT_EQ(ReadJsonFile(matches + ".options.json")["options"]["ratio"], "0.8");
 }
 
+TEST(MlFeatures, ImageSuffixReadsRenderingsKeyedByImageName) {
+  // ml-render writes <name>.<style>.png; their features are keyed by <name>.
+  Dataset d;
+  std::filesystem::copy_file(d.images + "/db/p0_0.png", d.images + "/db/p0_0.png.tricolor.png");
+  testing::WriteTextFile(d.db_list, "db/p0_0.png\n");
+  const std::string out = d.dir.File("render.h5");
+  auto r = RunCommand(
+      Tool("ml-features",
+           "--images " + Q(d.images) + " --image_suffix .tricolor.png --list " + Q(d.db_list) + " --output " + Q(out)));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const loc::FeatureFile file(out);
+  EXPECT_EQ(file.ImageNames(), (std::vector<std::string>{"db/p0_0.png"}));
+  EXPECT_GT(file.NumKeypoints("db/p0_0.png"), 50u);
+  // The rendering, not the photo, is what is read: without it the entry is missing.
+  std::filesystem::remove(d.images + "/db/p0_0.png.tricolor.png");
+  r = RunCommand(Tool("ml-features",
+                      "--images " + Q(d.images) + " --image_suffix .tricolor.png --list " + Q(d.db_list) +
+                          " --output " + Q(d.dir.File("render2.h5"))));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.output, HasSubstr("p0_0.png.tricolor.png"));
+}
+
 TEST(MlFeatures, MissingImageNamesListAndEntryAndWritesNothing) {
   Dataset d;
   testing::WriteTextFile(d.db_list, "db/p0_0.png\ndb/nope.png\n");
