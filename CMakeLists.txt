@@ -27,6 +27,7 @@ include(MeshlocTargets)
 
 add_subdirectory(libmesh)
 add_subdirectory(librender)
+add_subdirectory(libsynth)
 add_subdirectory(libloc)
 add_subdirectory(tools)
 
@@ -41,13 +42,13 @@ endif()
 # ---- Installation and the exported CMake package: find_package(meshloc) ----
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-install(TARGETS meshloc_mesh meshloc_render meshloc_loc
+install(TARGETS meshloc_mesh meshloc_render meshloc_synth meshloc_loc
   EXPORT meshlocTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-foreach(dir libmesh librender libloc)
+foreach(dir libmesh librender libsynth libloc)
   install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/${dir}
     FILES_MATCHING PATTERN "*.h")
 endforeach()

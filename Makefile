@@ -18,7 +18,7 @@ CMAKE_FLAGS ?=
 export CCACHE_BASEDIR := $(CURDIR)
 export CCACHE_NOHASHDIR := true
 
-SOURCE_DIRS := libmesh librender libloc tools tests bench
+SOURCE_DIRS := libmesh librender libsynth libloc tools tests bench
 FORMAT_FILES = $(shell git ls-files -- $(addsuffix /*.h,$(SOURCE_DIRS)) $(addsuffix /*.cc,$(SOURCE_DIRS)) 2>/dev/null)
 
 .PHONY: help deps configure build test test-data bench format format-check tidy install clean demo
@@ -89,7 +89,7 @@ format-check:
 # clang-tidy 14 does not know GCC-only warning flags (-Wno-restrict).
 tidy: build
 	run-clang-tidy -p $(BUILD_DIR) -j $(JOBS) -quiet -extra-arg=-Wno-unknown-warning-option \
-	  '$(CURDIR)/(libmesh|librender|libloc|tools)/.*\.cc$$'
+	  '$(CURDIR)/(libmesh|librender|libsynth|libloc|tools)/.*\.cc$$'
 
 install: build
 	cmake --install $(BUILD_DIR)

@@ -31,6 +31,7 @@ meshloc_set_warnings(meshloc_test_support)
 add_subdirectory(libmesh)
 add_subdirectory(libloc)
 add_subdirectory(librender)
+add_subdirectory(libsynth)
 add_subdirectory(tools)
 
 # find_package(meshloc) from an installed tree (tests/package).
