@@ -29,9 +29,14 @@ add_library(meshloc_mesh STATIC
   ply_io.cc
   ply_write.cc
   point_cloud.cc
+  poisson.cc
+  poisson_extract.cc
+  poisson_octree.cc
+  poisson_solver.cc
   progress.cc
   rigid3.cc
   subprocess.cc
+  surface_trim.cc
   xyz_io.cc
 )
 add_library(meshloc::mesh ALIAS meshloc_mesh)

@@ -1,0 +1,74 @@
+// The adaptive octree of the screened Poisson reconstruction (internal to
+// poisson.cc and its tests).
+//
+// Flat arrays, one level per depth: the nodes of depth d are the cells of the
+// 2^d x 2^d x 2^d grid over the unit cube that the tree holds, sorted by
+// Morton key, so the 8 children of a node are consecutive at depth d+1 and a
+// node keeps just the index of its first child. Every internal node has all 8
+// children. The corners of the nodes of each depth are stored once (sorted
+// Morton keys of their integer grid coordinates in [0, 2^d]) with the node ->
+// corner and corner -> incident node tables the finite elements need.
+//
+// Refinement follows the samples (memory proportional to the surface): each
+// sample marks its cell at its own depth (the finest depth at which its cell
+// still holds `samples_per_node` samples, so sparse regions stop refining
+// early, as in Kazhdan & Hoppe 2013), every marked cell is dilated by one
+// cell at its depth and all its ancestors are marked, and every depth up to
+// `full_depth` is complete.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace meshloc::mesh::poisson {
+
+using Vec3d = Eigen::Vector3d;
+
+constexpr int kMaxDepth = 16;
+
+// Interleaves the low 21 bits of x, y, z (x in the lowest bit).
+uint64_t MortonEncode(uint32_t x, uint32_t y, uint32_t z);
+void MortonDecode(uint64_t key, uint32_t* x, uint32_t* y, uint32_t* z);
+
+struct OctreeLevel {
+  std::vector<uint64_t> keys;         // sorted Morton keys of the cells
+  std::vector<int32_t> first_child;   // index into the next level, -1 for a leaf
+  std::vector<uint64_t> corner_keys;  // sorted Morton keys of the corners (coords in [0, 2^d])
+  // node_corners[n][i]: corner i (i = bx + 2 by + 4 bz) of node n.
+  std::vector<std::array<int32_t, 8>> node_corners;
+  // corner_nodes[c][b]: the node whose cell is at corner coords - 1 + b
+  // (b = bx + 2 by + 4 bz), -1 where that cell is not in the tree.
+  std::vector<std::array<int32_t, 8>> corner_nodes;
+
+  int32_t FindNode(uint64_t key) const;    // -1 if absent
+  int32_t FindCorner(uint64_t key) const;  // -1 if absent
+};
+
+struct Octree {
+  int max_depth = 0;
+  std::vector<OctreeLevel> levels;  // levels[d], d = 0 .. max_depth
+
+  // Descends from the root to the leaf containing `p` (unit-cube
+  // coordinates, clamped), recording the node index at every depth passed;
+  // returns the leaf's depth. path[d] for d <= returned depth.
+  int Descend(const Vec3d& p, std::array<int32_t, kMaxDepth + 1>* path) const;
+  // The same for the integer point (x, y, z) of the depth `grid_depth` grid.
+  int DescendGrid(uint32_t x, uint32_t y, uint32_t z, int grid_depth, std::array<int32_t, kMaxDepth + 1>* path) const;
+
+  size_t NumNodes() const;
+  size_t MemoryBytes() const;
+};
+
+// `points` in the unit cube; `sample_depth[i]` the depth at which sample i is
+// inserted (<= max_depth). Deterministic.
+Octree BuildOctree(const std::vector<Vec3d>& points,
+                   const std::vector<int>& sample_depth,
+                   int max_depth,
+                   int full_depth);
+
+// Cell coordinates of `p` at `depth`, clamped to the grid.
+std::array<uint32_t, 3> CellOf(const Vec3d& p, int depth);
+
+}  // namespace meshloc::mesh::poisson
