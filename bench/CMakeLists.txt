@@ -27,7 +27,25 @@ endif()
 add_executable(pose_bench pose_bench.cc)
 target_link_libraries(pose_bench PRIVATE meshloc::loc ${MESHLOC_OPENCV_LIBS})
 meshloc_set_warnings(pose_bench)
+
+# simplify_bench: meshloc's simplifier against meshoptimizer, CGAL edge_collapse
+# (Lindstrom-Turk, Garland-Heckbert) and OpenMesh's Decimater.
+find_package(meshoptimizer REQUIRED)
+find_package(OpenMesh REQUIRED)
+add_executable(simplify_bench simplify_bench.cc)
+target_link_libraries(simplify_bench PRIVATE meshloc::mesh meshoptimizer::meshoptimizer CGAL::CGAL OpenMeshCore OpenMeshTools)
+target_compile_definitions(simplify_bench PRIVATE MESHLOC_TESTDATA_DIR="${CMAKE_BINARY_DIR}/testdata")
+meshloc_set_warnings(simplify_bench)
+# GCC 12 flags an Eigen copy inlined from CGAL 5.5's Garland-Heckbert policies.
+target_compile_options(simplify_bench PRIVATE -Wno-maybe-uninitialized)
+
 # matching_bench: MatchFeatures against cv::BFMatcher knnMatch + ratio + mutual.
 add_executable(matching_bench matching_bench.cc)
 target_link_libraries(matching_bench PRIVATE meshloc::loc meshloc_opencv_features2d)
 meshloc_set_warnings(matching_bench)
+
+# poisson_bench: ml-poisson native vs colmap poisson_mesher (runs the tools).
+add_executable(poisson_bench poisson_bench.cc)
+target_link_libraries(poisson_bench PRIVATE meshloc::mesh)
+meshloc_set_warnings(poisson_bench)
+add_dependencies(poisson_bench ml-poisson)

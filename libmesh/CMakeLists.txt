@@ -23,6 +23,7 @@ add_library(meshloc_mesh STATIC
   json_io.cc
   logging.cc
   mesh.cc
+  mesh_distance.cc
   mesh_io.cc
   obj_io.cc
   off_io.cc
@@ -34,7 +35,9 @@ add_library(meshloc_mesh STATIC
   poisson_octree.cc
   poisson_solver.cc
   progress.cc
+  remesh.cc
   rigid3.cc
+  simplify.cc
   subprocess.cc
   surface_trim.cc
   xyz_io.cc
@@ -47,5 +50,5 @@ target_include_directories(meshloc_mesh PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(meshloc_mesh
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json CLI11::CLI11 spdlog::spdlog TBB::tbb
-  PRIVATE draco::draco OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::xxhash)
+  PRIVATE draco::draco OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::xxhash CGAL::CGAL)
 meshloc_set_warnings(meshloc_mesh)

@@ -1,0 +1,831 @@
+#include "libmesh/simplify.h"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+#include <tbb/task_arena.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <numbers>
+#include <vector>
+
+#include "libmesh/error.h"
+
+namespace meshloc::mesh {
+namespace {
+
+using Vec3d = Eigen::Vector3d;
+constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
+
+// Cells of the parallel phase hold about this many vertices: large enough that
+// the locked cell borders are a small fraction of the mesh, small enough that
+// a mesh of a million faces splits into dozens of tasks.
+constexpr int64_t kVerticesPerCell = 8192;
+// The parallel phase removes this share of each cell's proportional part of
+// the faces to remove; the serial pass removes the rest in global cost order,
+// which evens out the error between flat and detailed cells.
+constexpr double kParallelShare = 0.85;
+// Tikhonov weight (relative to the mean eigenvalue of the quadric) pulling
+// the placement towards the edge midpoint: directions the quadric barely
+// constrains (flat, cylindrical) stay near the midpoint instead of drifting,
+// as Lindstrom & Turk's truncated solve does, at the cost of one 3x3 solve.
+constexpr double kPlacementRegularization = 1e-3;
+
+// A symmetric 4x4 plane quadric: A (3x3), b (3), c, as in Garland & Heckbert:
+// Q(x) = x^T A x + 2 b^T x + c. `area` sums the face-plane weights so that
+// Q / area is a mean squared distance.
+struct Quadric {
+  double a00 = 0, a01 = 0, a02 = 0, a11 = 0, a12 = 0, a22 = 0;
+  double b0 = 0, b1 = 0, b2 = 0, c = 0;
+  double area = 0;
+
+  void AddPlane(const Vec3d& n, double d, double weight) {
+    a00 += weight * n.x() * n.x();
+    a01 += weight * n.x() * n.y();
+    a02 += weight * n.x() * n.z();
+    a11 += weight * n.y() * n.y();
+    a12 += weight * n.y() * n.z();
+    a22 += weight * n.z() * n.z();
+    b0 += weight * d * n.x();
+    b1 += weight * d * n.y();
+    b2 += weight * d * n.z();
+    c += weight * d * d;
+  }
+  void Add(const Quadric& o) {
+    a00 += o.a00;
+    a01 += o.a01;
+    a02 += o.a02;
+    a11 += o.a11;
+    a12 += o.a12;
+    a22 += o.a22;
+    b0 += o.b0;
+    b1 += o.b1;
+    b2 += o.b2;
+    c += o.c;
+    area += o.area;
+  }
+  Vec3d Ax(const Vec3d& x) const {
+    return {a00 * x.x() + a01 * x.y() + a02 * x.z(),
+            a01 * x.x() + a11 * x.y() + a12 * x.z(),
+            a02 * x.x() + a12 * x.y() + a22 * x.z()};
+  }
+  double Eval(const Vec3d& x) const { return x.dot(Ax(x)) + 2.0 * (b0 * x.x() + b1 * x.y() + b2 * x.z()) + c; }
+};
+
+// A candidate collapse in the heap: keep `a`, remove `b`. `stamp` is the sum
+// of both vertex versions when it was pushed; versions only grow, so an equal
+// sum means neither vertex changed since (lazy invalidation).
+struct Entry {
+  float cost;
+  uint32_t a, b, stamp;
+  // The placement computed at push time (valid while the stamp is), so a pop
+  // needs no second solve.
+  float x, y, z;
+};
+struct EntryGreater {
+  bool operator()(const Entry& x, const Entry& y) const {
+    if (x.cost != y.cost) return x.cost > y.cost;
+    if (x.a != y.a) return x.a > y.a;
+    return x.b > y.b;
+  }
+};
+
+struct Candidate {
+  Vec3d position;
+  double cost = 0;
+};
+
+// Per-thread scratch: vertex marks with a generation stamp, so neighbour sets
+// cost no clearing.
+struct Scratch {
+  std::vector<uint32_t> mark;
+  uint32_t stamp = 0;
+  std::vector<uint32_t> neighbors;
+  std::vector<Entry> heap;  // reused across regions: no page faults per cell
+
+  uint32_t Next(size_t num_vertices) {
+    if (mark.size() < num_vertices || stamp >= kNone - 4) {
+      mark.assign(num_vertices, 0);
+      stamp = 0;
+    }
+    stamp += 2;
+    return stamp;
+  }
+};
+
+enum VertexFlag : uint8_t { kRemoved = 1, kBoundary = 2, kLocked = 4 };
+
+// The working mesh. Vertex v's faces live in "slots": slot s is the span
+// adj[begin[s], begin[s] + count[s]) of the vertex->face CSR built from the
+// input, and next_slot chains the slots of every vertex collapsed into v.
+// Collapses only remove faces, so the merged slots always have room for the
+// surviving faces and the structure never allocates; dead faces are skipped
+// lazily and compacted away whenever a vertex is rewritten.
+class Engine {
+ public:
+  Engine(const Mesh& input, const SimplifyOptions& options) : options_(options), input_(input) {
+    const size_t nv = input.NumVertices();
+    pos_.resize(nv);
+    for (size_t i = 0; i < nv; ++i) pos_[i] = input.positions[i].cast<double>();
+    faces_ = input.faces;
+    face_dead_.assign(faces_.size(), 0);
+    live_faces_ = 0;
+    for (size_t f = 0; f < faces_.size(); ++f) {
+      const Face& t = faces_[f];
+      if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) {
+        face_dead_[f] = 1;  // degenerate input face: dropped
+      } else {
+        ++live_faces_;
+      }
+    }
+    BuildAdjacency();
+    flags_.assign(nv, 0);
+    version_.assign(nv, 0);
+    next_slot_.assign(nv, kNone);
+    quadrics_.resize(nv);
+    SetUpAttributes();
+    cos_max_normal_change_ = std::cos(options.max_normal_change_deg * std::numbers::pi / 180.0);
+    boundary_weight_ = options.preserve_boundary ? options.preserve_boundary_weight : options.boundary_weight;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t v = r.begin(); v != r.end(); ++v) InitVertex(static_cast<uint32_t>(v));
+    });
+  }
+
+  int64_t live_faces() const { return live_faces_; }
+
+  // Phase 1: cells in parallel, borders locked; then cells 8 times larger
+  // (whose interiors now hold the previous borders), while there are two or
+  // more. Counts go to the report.
+  void ParallelPhase(int64_t target, SimplifyReport* report, const ProgressCallback& progress, int64_t to_remove) {
+    const size_t nv = pos_.size();
+    const int64_t base_cells = std::max<int64_t>(1, static_cast<int64_t>(nv) / kVerticesPerCell);
+    report->num_cells = static_cast<int>(base_cells);
+    if (base_cells < 2) return;
+    // Morton order of the vertices (10 bits an axis over the bounding box).
+    Vec3d lo = Vec3d::Constant(std::numeric_limits<double>::infinity());
+    Vec3d hi = -lo;
+    for (const Vec3d& p : pos_) {
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    const Vec3d extent = (hi - lo).cwiseMax(Vec3d::Constant(1e-30));
+    std::vector<std::pair<uint32_t, uint32_t>> order(nv);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 8192), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t v = r.begin(); v != r.end(); ++v) {
+        const Vec3d u = ((pos_[v] - lo).cwiseQuotient(extent) * 1023.0).cwiseMax(0.0).cwiseMin(1023.0);
+        order[v] = {Morton(static_cast<uint32_t>(u.x()), static_cast<uint32_t>(u.y()), static_cast<uint32_t>(u.z())),
+                    static_cast<uint32_t>(v)};
+      }
+    });
+    tbb::parallel_sort(order.begin(), order.end());
+    std::vector<uint32_t> rank(nv);
+    for (size_t i = 0; i < nv; ++i) rank[order[i].second] = static_cast<uint32_t>(i);
+    std::atomic<int64_t> removed_total{0};
+    for (int64_t num_cells = base_cells; num_cells >= 2 && live_faces_ > target; num_cells /= 8) {
+      RunLevel(num_cells, order, rank, target, report, progress, to_remove, &removed_total);
+    }
+    region_.clear();
+  }
+
+  void RunLevel(int64_t num_cells,
+                const std::vector<std::pair<uint32_t, uint32_t>>& order,
+                const std::vector<uint32_t>& rank,
+                int64_t target,
+                SimplifyReport* report,
+                const ProgressCallback& progress,
+                int64_t to_remove,
+                std::atomic<int64_t>* removed_total) {
+    const size_t nv = pos_.size();
+    std::vector<uint32_t> cell_of(nv);
+    for (size_t v = 0; v < nv; ++v) {
+      cell_of[v] = static_cast<uint32_t>(static_cast<int64_t>(rank[v]) * num_cells / static_cast<int64_t>(nv));
+    }
+    // Border vertices (a neighbour in another cell) get no region.
+    region_.assign(nv, kNone);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 8192), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t v = r.begin(); v != r.end(); ++v) {
+        if (flags_[v] & (kLocked | kRemoved)) continue;
+        bool interior = true;
+        ForFaces(static_cast<uint32_t>(v), [&](uint32_t f) {
+          for (uint32_t w : faces_[f]) interior = interior && cell_of[w] == cell_of[v];
+        });
+        if (interior) region_[v] = cell_of[v];
+      }
+    });
+    std::vector<std::vector<uint32_t>> cell_vertices(num_cells);
+    std::vector<int64_t> cell_faces(num_cells, 0);
+    for (const auto& [code, v] : order) {
+      if (region_[v] != kNone) cell_vertices[region_[v]].push_back(v);
+    }
+    for (size_t f = 0; f < faces_.size(); ++f) {
+      if (face_dead_[f]) continue;
+      const uint32_t c = cell_of[faces_[f][0]];
+      if (c == cell_of[faces_[f][1]] && c == cell_of[faces_[f][2]]) ++cell_faces[c];
+    }
+    const double remove_share = kParallelShare * static_cast<double>(live_faces_ - target) /
+                                static_cast<double>(std::max<int64_t>(1, live_faces_));
+    std::vector<CellResult> results(num_cells);
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, num_cells, 1), [&](const tbb::blocked_range<int64_t>& r) {
+      for (int64_t c = r.begin(); c != r.end(); ++c) {
+        const auto budget = static_cast<int64_t>(std::floor(static_cast<double>(cell_faces[c]) * remove_share));
+        results[c] = RunRegion(static_cast<uint32_t>(c), cell_vertices[c], budget, false);
+        const int64_t done = removed_total->fetch_add(results[c].faces_removed) + results[c].faces_removed;
+        if (progress) progress(static_cast<uint64_t>(done), static_cast<uint64_t>(to_remove));
+      }
+    });
+    for (const CellResult& result : results) {
+      live_faces_ -= result.faces_removed;
+      report->collapses += result.collapses;
+      report->parallel_collapses += result.collapses;
+      report->rejected_collapses += result.rejected;
+      report->stopped_by_error = report->stopped_by_error || result.stopped_by_error;
+    }
+  }
+
+  // Phase 2: the whole mesh in global cost order down to the exact target.
+  void SerialPhase(int64_t target, SimplifyReport* report, const ProgressCallback& progress, int64_t to_remove) {
+    std::vector<uint32_t> all;
+    all.reserve(pos_.size());
+    for (size_t v = 0; v < pos_.size(); ++v) {
+      if (!(flags_[v] & kRemoved)) all.push_back(static_cast<uint32_t>(v));
+    }
+    const int64_t removed_before = to_remove - (live_faces_ - target);
+    const CellResult result = RunRegion(kNone, all, live_faces_ - target, true, [&](int64_t removed) {
+      if (progress) progress(static_cast<uint64_t>(removed_before + removed), static_cast<uint64_t>(to_remove));
+    });
+    live_faces_ -= result.faces_removed;
+    report->collapses += result.collapses;
+    report->rejected_collapses += result.rejected;
+    report->stopped_by_error = report->stopped_by_error || result.stopped_by_error;
+  }
+
+  Mesh Output(SimplifyReport* report) const;
+
+ private:
+  struct CellResult {
+    int64_t faces_removed = 0;
+    int64_t collapses = 0;
+    int64_t rejected = 0;
+    bool stopped_by_error = false;
+  };
+
+  static uint32_t Spread(uint32_t x) {
+    x &= 0x3ff;
+    x = (x | (x << 16)) & 0x030000ff;
+    x = (x | (x << 8)) & 0x0300f00f;
+    x = (x | (x << 4)) & 0x030c30c3;
+    x = (x | (x << 2)) & 0x09249249;
+    return x;
+  }
+  static uint32_t Morton(uint32_t x, uint32_t y, uint32_t z) { return Spread(x) | (Spread(y) << 1) | (Spread(z) << 2); }
+
+  void BuildAdjacency() {
+    const size_t nv = pos_.size();
+    begin_.assign(nv + 1, 0);
+    for (size_t f = 0; f < faces_.size(); ++f) {
+      if (face_dead_[f]) continue;
+      for (uint32_t v : faces_[f]) ++begin_[v + 1];
+    }
+    for (size_t v = 0; v < nv; ++v) begin_[v + 1] += begin_[v];
+    count_.assign(nv, 0);
+    adj_.resize(begin_[nv]);
+    for (size_t f = 0; f < faces_.size(); ++f) {
+      if (face_dead_[f]) continue;
+      for (uint32_t v : faces_[f]) adj_[begin_[v] + count_[v]++] = static_cast<uint32_t>(f);
+    }
+  }
+
+  void SetUpAttributes() {
+    num_attrs_ = (input_.HasColors() ? 3 : 0) + input_.vertex_scalars.size();
+    attrs_.resize(num_attrs_ * pos_.size());
+    for (size_t v = 0; v < pos_.size(); ++v) {
+      float* out = &attrs_[v * num_attrs_];
+      if (input_.HasColors()) {
+        for (int k = 0; k < 3; ++k) *out++ = input_.colors[v][k];
+      }
+      for (const NamedScalar& s : input_.vertex_scalars) *out++ = s.values[v];
+    }
+  }
+
+  // Calls fn(face) for every live face around v.
+  template <typename Fn>
+  void ForFaces(uint32_t v, Fn&& fn) const {
+    for (uint32_t s = v; s != kNone; s = next_slot_[s]) {
+      const uint32_t* p = &adj_[begin_[s]];
+      for (uint32_t i = 0; i < count_[s]; ++i) {
+        if (!face_dead_[p[i]]) fn(p[i]);
+      }
+    }
+  }
+
+  // Quadric, boundary status and manifoldness of input vertex v, from its
+  // own faces only (so vertices initialize in parallel).
+  void InitVertex(uint32_t v) {
+    Quadric q;
+    // (neighbour, faces with edge v-neighbour, the last such face) for the
+    // boundary and manifold tests; a vertex has few neighbours.
+    struct Edge {
+      uint32_t w, count, face;
+    };
+    Edge edges[64];
+    int num_edges = 0;
+    bool overflow = false;
+    ForFaces(v, [&](uint32_t f) {
+      const Face& t = faces_[f];
+      const Vec3d& p0 = pos_[t[0]];
+      const Vec3d n = (pos_[t[1]] - p0).cross(pos_[t[2]] - p0);
+      const double len = n.norm();
+      if (len > 0) {
+        const Vec3d u = n / len;
+        const double area = 0.5 * len;
+        q.AddPlane(u, -u.dot(p0), area);
+        q.area += area;
+      }
+      for (uint32_t w : t) {
+        if (w == v) continue;
+        int i = 0;
+        while (i < num_edges && edges[i].w != w) ++i;
+        if (i == num_edges) {
+          if (num_edges == 64) {
+            overflow = true;
+            continue;
+          }
+          edges[num_edges++] = {w, 0, f};
+        }
+        ++edges[i].count;
+        edges[i].face = f;
+      }
+    });
+    uint8_t flags = 0;
+    if (overflow) flags |= kLocked;
+    for (int i = 0; i < num_edges; ++i) {
+      if (edges[i].count > 2) flags |= kLocked;  // non-manifold edge: leave it alone
+      if (edges[i].count != 1) continue;
+      flags |= kBoundary;
+      const Face& t = faces_[edges[i].face];
+      const Vec3d fn = (pos_[t[1]] - pos_[t[0]]).cross(pos_[t[2]] - pos_[t[0]]);
+      const Vec3d e = pos_[edges[i].w] - pos_[v];
+      Vec3d n = e.cross(fn);
+      const double len = n.norm();
+      if (len == 0 || boundary_weight_ == 0) continue;
+      n /= len;
+      q.AddPlane(n, -n.dot(pos_[v]), boundary_weight_ * e.squaredNorm());
+    }
+    if (count_[v] == 0) flags |= kRemoved;  // isolated vertex: not in the output
+    flags_[v] = flags;
+    quadrics_[v] = q;
+  }
+
+  bool Collapsible(uint32_t v, uint32_t region) const {
+    if (flags_[v] & (kRemoved | kLocked)) return false;
+    return region == kNone || region_[v] == region;
+  }
+
+  Candidate Evaluate(uint32_t a, uint32_t b) const {
+    Quadric q = quadrics_[a];
+    q.Add(quadrics_[b]);
+    const Vec3d& pa = pos_[a];
+    const Vec3d& pb = pos_[b];
+    const Vec3d mid = 0.5 * (pa + pb);
+    // Regularized minimizer: (A + delta I) x = delta m - b.
+    const double delta = kPlacementRegularization * (q.a00 + q.a11 + q.a22) / 3.0 + 1e-300;
+    const double m00 = q.a00 + delta, m11 = q.a11 + delta, m22 = q.a22 + delta;
+    const double c00 = m11 * m22 - q.a12 * q.a12;
+    const double c01 = q.a02 * q.a12 - q.a01 * m22;
+    const double c02 = q.a01 * q.a12 - q.a02 * m11;
+    const double c11 = m00 * m22 - q.a02 * q.a02;
+    const double c12 = q.a01 * q.a02 - m00 * q.a12;
+    const double c22 = m00 * m11 - q.a01 * q.a01;
+    const double det = m00 * c00 + q.a01 * c01 + q.a02 * c02;
+    Candidate best;
+    best.cost = std::numeric_limits<double>::infinity();
+    if (std::isfinite(det) && det > 0) {
+      const Vec3d r = delta * mid - Vec3d(q.b0, q.b1, q.b2);
+      const Vec3d x(c00 * r.x() + c01 * r.y() + c02 * r.z(),
+                    c01 * r.x() + c11 * r.y() + c12 * r.z(),
+                    c02 * r.x() + c12 * r.y() + c22 * r.z());
+      const Vec3d p = x / det;
+      if (p.allFinite()) best = {p, q.Eval(p)};
+    }
+    // The best point of the edge itself: Q(pa + t d) is a parabola in t.
+    const Vec3d d = pb - pa;
+    const double dad = d.dot(q.Ax(d));
+    double t = 0.5;
+    if (dad > 0) t = std::clamp(-(d.dot(q.Ax(pa)) + q.b0 * d.x() + q.b1 * d.y() + q.b2 * d.z()) / dad, 0.0, 1.0);
+    const Vec3d ps = pa + t * d;
+    const double cs = q.Eval(ps);
+    if (!(best.cost <= cs)) best = {ps, cs};
+    best.cost = std::max(0.0, best.cost);
+    return best;
+  }
+
+  double NormalizedError(uint32_t a, uint32_t b, double cost) const {
+    const double area = quadrics_[a].area + quadrics_[b].area;
+    return area > 0 ? std::sqrt(cost / area) : 0.0;
+  }
+
+  // Link condition, boundary rules, normal and triangle-quality tests for
+  // collapsing a-b to p. Sets *shared to the faces the collapse removes.
+  bool Valid(uint32_t a, uint32_t b, const Vec3d& p, Scratch* scratch, int* shared) const {
+    const uint32_t stamp = scratch->Next(pos_.size());
+    uint32_t* mark = scratch->mark.data();
+    int faces_a = 0, faces_b = 0;
+    ForFaces(a, [&](uint32_t f) {
+      ++faces_a;
+      for (uint32_t w : faces_[f]) mark[w] = stamp;
+    });
+    int common = 0;
+    *shared = 0;
+    ForFaces(b, [&](uint32_t f) {
+      ++faces_b;
+      const Face& t = faces_[f];
+      if (t[0] == a || t[1] == a || t[2] == a) ++*shared;
+      for (uint32_t w : t) {
+        if (w == a || w == b || mark[w] != stamp) continue;
+        mark[w] = stamp + 1;
+        ++common;
+      }
+    });
+    if (*shared == 0 || *shared > 2 || common != *shared) return false;
+    const bool boundary_a = flags_[a] & kBoundary, boundary_b = flags_[b] & kBoundary;
+    if (boundary_a && boundary_b && *shared == 2) return false;  // would pinch two boundary loops
+    const int merged = faces_a + faces_b - 2 * *shared;
+    if (merged < ((boundary_a || boundary_b) ? 1 : 3)) return false;
+    bool ok = true;
+    auto check = [&](uint32_t moved, uint32_t other) {
+      ForFaces(moved, [&](uint32_t f) {
+        if (!ok) return;
+        const Face& t = faces_[f];
+        if (t[0] == other || t[1] == other || t[2] == other) return;  // removed by the collapse
+        const Vec3d& p0 = pos_[t[0]];
+        const Vec3d& p1 = pos_[t[1]];
+        const Vec3d& p2 = pos_[t[2]];
+        const Vec3d q0 = t[0] == moved ? p : p0;
+        const Vec3d q1 = t[1] == moved ? p : p1;
+        const Vec3d q2 = t[2] == moved ? p : p2;
+        const Vec3d n_old = (p1 - p0).cross(p2 - p0);
+        const Vec3d n_new = (q1 - q0).cross(q2 - q0);
+        const double len_old = n_old.norm(), len_new = n_new.norm();
+        if (len_new == 0) {
+          ok = false;
+          return;
+        }
+        if (n_new.dot(n_old) < cos_max_normal_change_ * len_old * len_new) {
+          ok = false;
+          return;
+        }
+        if (options_.min_triangle_quality > 0) {
+          constexpr double k = 2.0 * 1.7320508075688772;  // 4 sqrt(3) area = 2 sqrt(3) |n|
+          const double q_new =
+              k * len_new / ((q1 - q0).squaredNorm() + (q2 - q1).squaredNorm() + (q0 - q2).squaredNorm());
+          if (q_new < options_.min_triangle_quality) {
+            const double q_old =
+                k * len_old / ((p1 - p0).squaredNorm() + (p2 - p1).squaredNorm() + (p0 - p2).squaredNorm());
+            if (q_new < q_old) ok = false;
+          }
+        }
+      });
+    };
+    check(a, b);
+    if (ok) check(b, a);
+    return ok;
+  }
+
+  // Collapses b into a at p (Valid() said yes). Returns faces removed.
+  int Apply(uint32_t a, uint32_t b, const Vec3d& p) {
+    int removed = 0;
+    ForFaces(b, [&](uint32_t f) {
+      Face& t = faces_[f];
+      if (t[0] == a || t[1] == a || t[2] == a) {
+        face_dead_[f] = 1;
+        ++removed;
+      } else {
+        for (uint32_t& w : t) {
+          if (w == b) w = a;
+        }
+      }
+    });
+    // Chain b's slots after a's, then pack the live faces into the first slots.
+    uint32_t tail = a;
+    while (next_slot_[tail] != kNone) tail = next_slot_[tail];
+    next_slot_[tail] = b;
+    uint32_t write_slot = a, write_index = 0;
+    for (uint32_t s = a; s != kNone; s = next_slot_[s]) {
+      for (uint32_t i = 0; i < count_[s]; ++i) {
+        const uint32_t f = adj_[begin_[s] + i];
+        if (face_dead_[f]) continue;
+        while (write_index == begin_[write_slot + 1] - begin_[write_slot]) {
+          count_[write_slot] = write_index;
+          write_slot = next_slot_[write_slot];
+          write_index = 0;
+        }
+        // Writing never overtakes reading: slots are visited in the same order.
+        adj_[begin_[write_slot] + write_index++] = f;
+      }
+    }
+    count_[write_slot] = write_index;
+    for (uint32_t s = next_slot_[write_slot]; s != kNone; s = next_slot_[s]) count_[s] = 0;
+    next_slot_[write_slot] = kNone;
+    // Attributes along the edge at the projection of p.
+    if (num_attrs_ > 0) {
+      const Vec3d d = pos_[b] - pos_[a];
+      const double len2 = d.squaredNorm();
+      const auto t = static_cast<float>(len2 > 0 ? std::clamp((p - pos_[a]).dot(d) / len2, 0.0, 1.0) : 0.5);
+      float* xa = &attrs_[a * num_attrs_];
+      const float* xb = &attrs_[b * num_attrs_];
+      for (size_t k = 0; k < num_attrs_; ++k) xa[k] += t * (xb[k] - xa[k]);
+    }
+    pos_[a] = p;
+    quadrics_[a].Add(quadrics_[b]);
+    flags_[a] |= flags_[b] & kBoundary;
+    flags_[b] |= kRemoved;
+    ++version_[a];
+    ++version_[b];
+    return removed;
+  }
+
+  // Distinct live neighbours of v.
+  void Neighbors(uint32_t v, Scratch* scratch) const {
+    const uint32_t stamp = scratch->Next(pos_.size());
+    scratch->neighbors.clear();
+    ForFaces(v, [&](uint32_t f) {
+      for (uint32_t w : faces_[f]) {
+        if (w == v || scratch->mark[w] == stamp) continue;
+        scratch->mark[w] = stamp;
+        scratch->neighbors.push_back(w);
+      }
+    });
+  }
+
+  void Push(std::vector<Entry>* heap, uint32_t a, uint32_t b) const {
+    const Candidate c = Evaluate(a, b);
+    heap->push_back({static_cast<float>(c.cost),
+                     a,
+                     b,
+                     version_[a] + version_[b],
+                     static_cast<float>(c.position.x()),
+                     static_cast<float>(c.position.y()),
+                     static_cast<float>(c.position.z())});
+  }
+
+  // Greedy collapses among `vertices` (all in `region`, or any when region is
+  // kNone) until `budget` faces are removed or no valid collapse remains.
+  CellResult RunRegion(uint32_t region,
+                       const std::vector<uint32_t>& vertices,
+                       int64_t budget,
+                       bool allow_overshoot,
+                       const std::function<void(int64_t)>& on_progress = nullptr) {
+    CellResult result;
+    if (budget <= 0) return result;
+    Scratch& scratch = scratch_.local();
+    std::vector<Entry>& heap = scratch.heap;
+    Entry overshoot{0, 0, 0, 0, 0, 0, 0};
+    bool has_overshoot = false;
+    int64_t collapses_in_round = 1;
+    while (result.faces_removed < budget && collapses_in_round > 0) {
+      // (Re)fill: every collapsible edge once. A refill after the heap ran dry
+      // retries edges rejected earlier whose neighbourhood has changed since.
+      collapses_in_round = 0;
+      heap.clear();
+      for (uint32_t v : vertices) {
+        if (!Collapsible(v, region)) continue;
+        Neighbors(v, &scratch);
+        for (uint32_t w : scratch.neighbors) {
+          if (w > v && Collapsible(w, region)) Push(&heap, v, w);
+        }
+      }
+      std::make_heap(heap.begin(), heap.end(), EntryGreater());
+      while (!heap.empty() && result.faces_removed < budget) {
+        std::pop_heap(heap.begin(), heap.end(), EntryGreater());
+        const Entry e = heap.back();
+        heap.pop_back();
+        if (e.stamp != version_[e.a] + version_[e.b]) continue;
+        if (!Collapsible(e.a, region) || !Collapsible(e.b, region)) continue;
+        const Candidate c{Vec3d(e.x, e.y, e.z), e.cost};
+        if (options_.max_error > 0 && NormalizedError(e.a, e.b, c.cost) > options_.max_error) {
+          result.stopped_by_error = true;
+          continue;
+        }
+        int shared = 0;
+        if (!Valid(e.a, e.b, c.position, &scratch, &shared)) {
+          ++result.rejected;
+          continue;
+        }
+        if (result.faces_removed + shared > budget) {
+          // Exact stop: only a 1-face (boundary) collapse fits; remember the
+          // cheapest 2-face one for a closed mesh that has none.
+          if (allow_overshoot && !has_overshoot) {
+            overshoot = e;
+            has_overshoot = true;
+          }
+          continue;
+        }
+        result.faces_removed += Apply(e.a, e.b, c.position);
+        ++result.collapses;
+        ++collapses_in_round;
+        if (on_progress && (result.collapses & 0x3fff) == 0) on_progress(result.faces_removed);
+        Neighbors(e.a, &scratch);
+        for (uint32_t w : scratch.neighbors) {
+          if (Collapsible(w, region)) {
+            Push(&heap, e.a, w);
+            std::push_heap(heap.begin(), heap.end(), EntryGreater());
+          }
+        }
+      }
+      if (result.faces_removed < budget && has_overshoot &&
+          overshoot.stamp == version_[overshoot.a] + version_[overshoot.b]) {
+        // No 1-face collapse left for the last face: end one below the target.
+        const Candidate c = Evaluate(overshoot.a, overshoot.b);
+        int shared = 0;
+        if (Valid(overshoot.a, overshoot.b, c.position, &scratch, &shared)) {
+          result.faces_removed += Apply(overshoot.a, overshoot.b, c.position);
+          ++result.collapses;
+          break;
+        }
+      }
+      has_overshoot = false;
+    }
+    return result;
+  }
+
+  const SimplifyOptions& options_;
+  const Mesh& input_;
+  std::vector<Vec3d> pos_;
+  std::vector<Face> faces_;
+  std::vector<uint8_t> face_dead_;
+  int64_t live_faces_ = 0;
+  std::vector<uint32_t> begin_, count_, adj_, next_slot_;
+  std::vector<uint8_t> flags_;
+  std::vector<uint32_t> version_;
+  std::vector<Quadric> quadrics_;
+  std::vector<uint32_t> region_;
+  size_t num_attrs_ = 0;
+  std::vector<float> attrs_;
+  double cos_max_normal_change_ = 0;
+  double boundary_weight_ = 0;
+  tbb::enumerable_thread_specific<Scratch> scratch_;
+};
+
+Mesh Engine::Output(SimplifyReport* report) const {
+  Mesh out;
+  std::vector<uint32_t> remap(pos_.size(), kNone);
+  for (size_t v = 0; v < pos_.size(); ++v) {
+    if (flags_[v] & kRemoved) continue;
+    remap[v] = static_cast<uint32_t>(out.positions.size());
+    out.positions.push_back(pos_[v].cast<float>());
+  }
+  const size_t nv = out.positions.size();
+  if (input_.HasColors()) out.colors.resize(nv);
+  out.vertex_scalars.resize(input_.vertex_scalars.size());
+  for (size_t k = 0; k < out.vertex_scalars.size(); ++k) {
+    out.vertex_scalars[k].name = input_.vertex_scalars[k].name;
+    out.vertex_scalars[k].values.resize(nv);
+  }
+  for (size_t v = 0; v < pos_.size(); ++v) {
+    if (remap[v] == kNone) continue;
+    const float* x = &attrs_[v * num_attrs_];
+    if (input_.HasColors()) {
+      for (int k = 0; k < 3; ++k) {
+        out.colors[remap[v]][k] = static_cast<uint8_t>(std::lround(std::clamp(*x++, 0.0f, 255.0f)));
+      }
+    }
+    for (auto& s : out.vertex_scalars) s.values[remap[v]] = *x++;
+  }
+  out.face_scalars.resize(input_.face_scalars.size());
+  for (size_t k = 0; k < out.face_scalars.size(); ++k) out.face_scalars[k].name = input_.face_scalars[k].name;
+  for (size_t f = 0; f < faces_.size(); ++f) {
+    if (face_dead_[f]) continue;
+    const Face& t = faces_[f];
+    out.faces.push_back({remap[t[0]], remap[t[1]], remap[t[2]]});
+    for (size_t k = 0; k < out.face_scalars.size(); ++k) {
+      out.face_scalars[k].values.push_back(input_.face_scalars[k].values[f]);
+    }
+  }
+  if (input_.HasNormals()) {
+    out.normals.assign(nv, Vec3f::Zero());
+    for (const Face& t : out.faces) {
+      const Vec3f n = (out.positions[t[1]] - out.positions[t[0]]).cross(out.positions[t[2]] - out.positions[t[0]]);
+      for (uint32_t v : t) out.normals[v] += n;
+    }
+    for (Vec3f& n : out.normals) {
+      const float len = n.norm();
+      n = len > 0 ? Vec3f(n / len) : Vec3f(0, 0, 1);
+    }
+  }
+  report->dropped_wedge_uvs = input_.HasWedgeUvs();
+  return out;
+}
+
+}  // namespace
+
+void SimplifyOptions::Check() const {
+  const ErrorLocation where{"", -1, "SimplifyOptions"};
+  ThrowUnless(target_faces >= 0, where, "target_faces must be >= 0, got " + std::to_string(target_faces));
+  ThrowUnless(target_faces > 0 || (ratio > 0 && ratio <= 1),
+              where,
+              "give target_faces > 0 or ratio in (0, 1], got ratio " + std::to_string(ratio));
+  ThrowUnless(target_faces == 0 || ratio == 0, where, "give target_faces or ratio, not both");
+  ThrowUnless(std::isfinite(max_error) && max_error >= 0, where, "max_error must be >= 0");
+  ThrowUnless(std::isfinite(boundary_weight) && boundary_weight >= 0, where, "boundary_weight must be >= 0");
+  ThrowUnless(std::isfinite(preserve_boundary_weight) && preserve_boundary_weight >= 0,
+              where,
+              "preserve_boundary_weight must be >= 0");
+  ThrowUnless(max_normal_change_deg > 0 && max_normal_change_deg <= 180,
+              where,
+              "max_normal_change_deg must be in (0, 180], got " + std::to_string(max_normal_change_deg));
+  ThrowUnless(min_triangle_quality >= 0 && min_triangle_quality < 1,
+              where,
+              "min_triangle_quality must be in [0, 1), got " + std::to_string(min_triangle_quality));
+  ThrowUnless(num_threads >= 0, where, "num_threads must be >= 0");
+}
+
+Json SimplifyReport::ToJson() const {
+  return Json{{"input_vertices", input_vertices},
+              {"input_faces", input_faces},
+              {"target_faces", target_faces},
+              {"output_vertices", output_vertices},
+              {"output_faces", output_faces},
+              {"collapses", collapses},
+              {"rejected_collapses", rejected_collapses},
+              {"stopped_by_error", stopped_by_error},
+              {"num_cells", num_cells},
+              {"parallel_collapses", parallel_collapses},
+              {"dropped_wedge_uvs", dropped_wedge_uvs},
+              {"seconds", seconds},
+              {"parallel_seconds", parallel_seconds},
+              {"serial_seconds", serial_seconds}};
+}
+
+std::string SimplifyReport::ToString() const {
+  return "SimplifyReport(faces " + std::to_string(input_faces) + " -> " + std::to_string(output_faces) + ", target " +
+         std::to_string(target_faces) + ", " + std::to_string(collapses) + " collapses, " + std::to_string(seconds) +
+         " s)";
+}
+
+int64_t ResolveTargetFaces(int64_t input_faces, const SimplifyOptions& options) {
+  options.Check();
+  const int64_t target = options.target_faces > 0
+                             ? options.target_faces
+                             : static_cast<int64_t>(std::llround(options.ratio * static_cast<double>(input_faces)));
+  ThrowUnless(target >= 1 && target <= input_faces,
+              {"", -1, "target_faces"},
+              "target of " + std::to_string(target) + " faces is not in [1, " + std::to_string(input_faces) +
+                  "] (the input's face count)");
+  return target;
+}
+
+Mesh SimplifyMesh(const Mesh& input,
+                  const SimplifyOptions& options,
+                  SimplifyReport* report,
+                  const std::string& source,
+                  const ProgressCallback& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  input.Validate(source);
+  SimplifyReport local;
+  SimplifyReport& r = report != nullptr ? *report : local;
+  r = SimplifyReport();
+  r.input_vertices = static_cast<int64_t>(input.NumVertices());
+  r.input_faces = static_cast<int64_t>(input.NumFaces());
+  int64_t target = 0;
+  try {
+    target = ResolveTargetFaces(r.input_faces, options);
+  } catch (const Error& e) {
+    throw Error({source, -1, e.where().element}, e.message());
+  }
+  ThrowUnless(input.NumVertices() < kNone, {source, -1, ""}, "too many vertices for 32-bit indices");
+  r.target_faces = target;
+  auto seconds_since = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  };
+  tbb::task_arena arena(options.num_threads > 0 ? options.num_threads : tbb::task_arena::automatic);
+  Mesh out;
+  arena.execute([&] {
+    Engine engine(input, options);
+    const int64_t to_remove = engine.live_faces() - target;
+    if (to_remove > 0) {
+      const auto t0 = std::chrono::steady_clock::now();
+      engine.ParallelPhase(target, &r, progress, to_remove);
+      r.parallel_seconds = seconds_since(t0);
+      const auto t1 = std::chrono::steady_clock::now();
+      if (engine.live_faces() > target) engine.SerialPhase(target, &r, progress, to_remove);
+      r.serial_seconds = seconds_since(t1);
+    }
+    if (progress)
+      progress(static_cast<uint64_t>(std::max<int64_t>(0, to_remove)),
+               static_cast<uint64_t>(std::max<int64_t>(0, to_remove)));
+    out = engine.Output(&r);
+  });
+  r.output_vertices = static_cast<int64_t>(out.NumVertices());
+  r.output_faces = static_cast<int64_t>(out.NumFaces());
+  r.seconds = seconds_since(start);
+  return out;
+}
+
+}  // namespace meshloc::mesh

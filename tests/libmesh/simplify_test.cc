@@ -1,0 +1,289 @@
+#include "libmesh/simplify.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <map>
+#include <set>
+#include <utility>
+
+#include "libmesh/mesh_distance.h"
+#include "tests/libmesh/simplify_test_shapes.h"
+#include "tests/support/test_support.h"
+
+namespace meshloc::mesh {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::MakeGrid;
+using testing::MakeIcosphere;
+
+// Every undirected edge in at most two faces, every directed edge at most
+// once (consistent orientation), no repeated corner; returns the number of
+// boundary edges (in one face).
+int64_t ExpectManifold(const Mesh& m) {
+  std::map<std::pair<uint32_t, uint32_t>, int> directed;
+  for (const Face& f : m.faces) {
+    EXPECT_TRUE(f[0] != f[1] && f[1] != f[2] && f[0] != f[2]);
+    for (int k = 0; k < 3; ++k) ++directed[{f[k], f[(k + 1) % 3]}];
+  }
+  int64_t boundary = 0;
+  for (const auto& [edge, count] : directed) {
+    EXPECT_EQ(count, 1) << "directed edge " << edge.first << "-" << edge.second;
+    if (directed.find({edge.second, edge.first}) == directed.end()) ++boundary;
+  }
+  return boundary;
+}
+
+Vec3f FaceNormal(const Mesh& m, const Face& f) {
+  return (m.positions[f[1]] - m.positions[f[0]]).cross(m.positions[f[2]] - m.positions[f[0]]).normalized();
+}
+
+TEST(Simplify, ReachesExactFaceCountOnClosedMesh) {
+  const Mesh sphere = MakeIcosphere(5);  // 20480 faces
+  SimplifyOptions options;
+  options.target_faces = 2048;
+  SimplifyReport report;
+  const Mesh out = SimplifyMesh(sphere, options, &report);
+  EXPECT_EQ(out.NumFaces(), 2048u);
+  EXPECT_EQ(report.output_faces, 2048);
+  EXPECT_EQ(report.input_faces, 20480);
+  // A closed genus-0 manifold keeps V - E + F = 2: V = F / 2 + 2.
+  EXPECT_EQ(out.NumVertices(), 1026u);
+  EXPECT_EQ(ExpectManifold(out), 0);
+}
+
+TEST(Simplify, ReachesExactOddFaceCountOnOpenMesh) {
+  const Mesh grid = MakeGrid(40);  // 3200 faces
+  SimplifyOptions options;
+  options.target_faces = 333;
+  const Mesh out = SimplifyMesh(grid, options);
+  EXPECT_EQ(out.NumFaces(), 333u);
+  ExpectManifold(out);
+}
+
+TEST(Simplify, OddTargetOnClosedMeshGivesOneFewer) {
+  SimplifyOptions options;
+  options.target_faces = 1001;
+  EXPECT_EQ(SimplifyMesh(MakeIcosphere(4), options).NumFaces(), 1000u);
+}
+
+TEST(Simplify, RatioGivesRoundedTarget) {
+  SimplifyOptions options;
+  options.ratio = 0.1;
+  SimplifyReport report;
+  const Mesh out = SimplifyMesh(MakeIcosphere(4), options, &report);  // 5120 faces
+  EXPECT_EQ(report.target_faces, 512);
+  EXPECT_EQ(out.NumFaces(), 512u);
+}
+
+TEST(Simplify, SphereAtOnePercentStaysNearTheSphere) {
+  const Mesh sphere = MakeIcosphere(6);  // 81920 faces, 40962 vertices: several cells
+  SimplifyOptions options;
+  options.ratio = 0.01;
+  SimplifyReport report;
+  const Mesh out = SimplifyMesh(sphere, options, &report);
+  // The target rounds to 819, odd: a closed mesh ends one below it.
+  EXPECT_EQ(report.target_faces, 819);
+  EXPECT_EQ(out.NumFaces(), 818u);
+  EXPECT_GT(report.num_cells, 1);
+  EXPECT_EQ(ExpectManifold(out), 0);
+  // 818 faces on the unit sphere have edges of about 0.17; a chord of that
+  // length sags 0.17^2 / 8 = 0.004 below the sphere, and the quadric
+  // placement puts vertices slightly outside to balance it.
+  for (const Vec3f& p : out.positions) EXPECT_NEAR(p.norm(), 1.0f, 0.006f);
+  MeshDistanceOptions distance_options;
+  distance_options.num_samples = 100000;
+  const MeshDistance d = MeasureMeshDistance(sphere, out, distance_options);
+  EXPECT_LT(d.rms, 0.003);
+  EXPECT_LT(d.max, 0.008);
+}
+
+TEST(Simplify, NoNormalFlipsOnBumpySphere) {
+  // A star-shaped surface with strong bumps: every face normal must stay on
+  // the outer side of the input surface near it.
+  Mesh bumpy = MakeIcosphere(5);
+  for (Vec3f& p : bumpy.positions) {
+    const float bump = 0.15f * std::sin(6.0f * p.x()) * std::sin(6.0f * p.y()) * std::sin(6.0f * p.z());
+    p *= 1.0f + bump;
+  }
+  for (double ratio : {0.1, 0.02}) {
+    SimplifyOptions options;
+    options.ratio = ratio;
+    const Mesh out = SimplifyMesh(bumpy, options);
+    ExpectManifold(out);
+    // Input face nearest to each output face centroid (brute force), and the
+    // angle between the two normals.
+    int flipped = 0;
+    for (const Face& f : out.faces) {
+      const Vec3f c = (out.positions[f[0]] + out.positions[f[1]] + out.positions[f[2]]) / 3.0f;
+      float best = std::numeric_limits<float>::infinity();
+      Vec3f best_normal = Vec3f::Zero();
+      for (const Face& g : bumpy.faces) {
+        const Vec3f cg = (bumpy.positions[g[0]] + bumpy.positions[g[1]] + bumpy.positions[g[2]]) / 3.0f;
+        const float d = (cg - c).squaredNorm();
+        if (d < best) {
+          best = d;
+          best_normal = FaceNormal(bumpy, g);
+        }
+      }
+      if (FaceNormal(out, f).dot(best_normal) <= 0) ++flipped;
+    }
+    EXPECT_EQ(flipped, 0) << "ratio " << ratio;
+  }
+}
+
+TEST(Simplify, PreserveBoundaryKeepsTheSquare) {
+  const Mesh grid = MakeGrid(50);
+  SimplifyOptions options;
+  options.ratio = 0.02;
+  options.preserve_boundary = true;
+  const Mesh out = SimplifyMesh(grid, options);
+  EXPECT_EQ(out.NumFaces(), 100u);
+  ExpectManifold(out);
+  // Boundary edges lie on the square's sides and sum to its perimeter; the
+  // area stays 1. 1e-5 is float rounding of coordinates in [0, 1].
+  std::set<std::pair<uint32_t, uint32_t>> directed;
+  for (const Face& f : out.faces) {
+    for (int k = 0; k < 3; ++k) directed.insert({f[k], f[(k + 1) % 3]});
+  }
+  double perimeter = 0, area = 0;
+  for (const auto& [a, b] : directed) {
+    if (directed.count({b, a})) continue;
+    const Vec3f& p = out.positions[a];
+    const Vec3f& q = out.positions[b];
+    const bool on_side =
+        (std::abs(p.x() - q.x()) < 1e-5f && (std::abs(p.x()) < 1e-5f || std::abs(p.x() - 1) < 1e-5f)) ||
+        (std::abs(p.y() - q.y()) < 1e-5f && (std::abs(p.y()) < 1e-5f || std::abs(p.y() - 1) < 1e-5f));
+    EXPECT_TRUE(on_side) << p.transpose() << " - " << q.transpose();
+    perimeter += (p - q).norm();
+  }
+  for (const Face& f : out.faces) {
+    area += 0.5 * (out.positions[f[1]] - out.positions[f[0]]).cross(out.positions[f[2]] - out.positions[f[0]]).z();
+  }
+  EXPECT_NEAR(perimeter, 4.0, 1e-4);
+  EXPECT_NEAR(area, 1.0, 1e-4);
+  for (const Vec3f& p : out.positions) EXPECT_FLOAT_EQ(p.z(), 0.0f);
+}
+
+TEST(Simplify, InterpolatesColorsAndScalarsLinearly) {
+  // Linear fields on a flat square stay linear: every new vertex lies on the
+  // plane, and attributes are interpolated along the collapsed edge.
+  Mesh grid = MakeGrid(40);
+  grid.colors.resize(grid.NumVertices());
+  std::vector<float>& s = grid.AddVertexScalar("quality");
+  for (size_t v = 0; v < grid.NumVertices(); ++v) {
+    const Vec3f& p = grid.positions[v];
+    grid.colors[v] = {
+        static_cast<uint8_t>(std::lround(200 * p.x())), static_cast<uint8_t>(std::lround(100 * p.y())), 7};
+    s[v] = 2 * p.x() - 3 * p.y() + 1;
+  }
+  SimplifyOptions options;
+  options.ratio = 0.1;
+  options.preserve_boundary = true;
+  const Mesh out = SimplifyMesh(grid, options);
+  ASSERT_EQ(out.colors.size(), out.NumVertices());
+  const std::vector<float>* q = out.FindVertexScalar("quality");
+  ASSERT_NE(q, nullptr);
+  for (size_t v = 0; v < out.NumVertices(); ++v) {
+    const Vec3f& p = out.positions[v];
+    // Colors: input rounding (0.5) plus output rounding (0.5).
+    EXPECT_NEAR(out.colors[v][0], 200 * p.x(), 1.0) << v;
+    EXPECT_NEAR(out.colors[v][1], 100 * p.y(), 1.0) << v;
+    EXPECT_EQ(out.colors[v][2], 7);
+    EXPECT_NEAR((*q)[v], 2 * p.x() - 3 * p.y() + 1, 1e-4) << v;
+  }
+}
+
+TEST(Simplify, MaxErrorStopsEarly) {
+  Mesh bumpy = MakeIcosphere(5);
+  for (Vec3f& p : bumpy.positions) p *= 1.0f + 0.1f * std::sin(5.0f * p.x());
+  SimplifyOptions options;
+  options.target_faces = 100;
+  options.max_error = 2e-3;
+  SimplifyReport report;
+  const Mesh out = SimplifyMesh(bumpy, options, &report);
+  EXPECT_TRUE(report.stopped_by_error);
+  EXPECT_GT(out.NumFaces(), 100u);
+  MeshDistanceOptions distance_options;
+  distance_options.num_samples = 100000;
+  const MeshDistance d = MeasureMeshDistance(bumpy, out, distance_options);
+  // max_error bounds each vertex's RMS distance to its merged input planes;
+  // the measured surface RMS stays below it.
+  EXPECT_LT(d.rms, options.max_error);
+  // Without the error stop the same run reaches the target.
+  options.max_error = 0;
+  EXPECT_EQ(SimplifyMesh(bumpy, options).NumFaces(), 100u);
+}
+
+TEST(Simplify, SameResultForOneAndTwoThreads) {
+  Mesh sphere = MakeIcosphere(6);
+  for (Vec3f& p : sphere.positions) p *= 1.0f + 0.05f * std::sin(7.0f * p.x()) * std::cos(3.0f * p.y());
+  sphere.colors.assign(sphere.NumVertices(), {10, 20, 30});
+  SimplifyOptions options;
+  options.ratio = 0.05;
+  options.num_threads = 1;
+  SimplifyReport report1, report2;
+  const Mesh one = SimplifyMesh(sphere, options, &report1);
+  options.num_threads = 2;
+  const Mesh two = SimplifyMesh(sphere, options, &report2);
+  EXPECT_GT(report1.num_cells, 1);
+  EXPECT_GT(report1.parallel_collapses, 0);
+  EXPECT_EQ(one.positions, two.positions);
+  EXPECT_EQ(one.faces, two.faces);
+  EXPECT_EQ(one.colors, two.colors);
+}
+
+TEST(Simplify, KeepsNormalsFaceScalarsAndReportsDroppedUvs) {
+  Mesh sphere = MakeIcosphere(3);
+  sphere.normals = sphere.positions;
+  sphere.AddFaceScalar("label", 4.0f);
+  sphere.wedge_uvs.assign(3 * sphere.NumFaces(), Vec2f(0.5f, 0.5f));
+  SimplifyOptions options;
+  options.ratio = 0.25;
+  SimplifyReport report;
+  const Mesh out = SimplifyMesh(sphere, options, &report);
+  ASSERT_EQ(out.normals.size(), out.NumVertices());
+  for (size_t v = 0; v < out.NumVertices(); ++v) EXPECT_GT(out.normals[v].dot(out.positions[v].normalized()), 0.95f);
+  ASSERT_NE(out.FindFaceScalar("label"), nullptr);
+  EXPECT_EQ(out.FindFaceScalar("label")->size(), out.NumFaces());
+  EXPECT_TRUE(report.dropped_wedge_uvs);
+  EXPECT_TRUE(out.wedge_uvs.empty());
+  out.Validate("out");
+  EXPECT_EQ(report.ToJson()["output_faces"], static_cast<int64_t>(out.NumFaces()));
+}
+
+TEST(Simplify, BadOptionsNameTheField) {
+  const Mesh sphere = MakeIcosphere(1);  // 80 faces
+  SimplifyOptions options;
+  EXPECT_THAT(testing::ErrorOf([&] { SimplifyMesh(sphere, options, nullptr, "in.ply"); }),
+              HasSubstr("give target_faces > 0 or ratio"));
+  options.target_faces = 81;
+  const std::string above = testing::ErrorOf([&] { SimplifyMesh(sphere, options, nullptr, "in.ply"); });
+  EXPECT_THAT(above, HasSubstr("in.ply"));
+  EXPECT_THAT(above, HasSubstr("not in [1, 80]"));
+  options.ratio = 0.5;
+  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), HasSubstr("not both"));
+  options = {};
+  options.ratio = 1.5;
+  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), HasSubstr("ratio"));
+  options.ratio = 0.5;
+  options.max_normal_change_deg = 0;
+  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), HasSubstr("max_normal_change_deg"));
+  options.max_normal_change_deg = 60;
+  options.max_error = -1;
+  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), HasSubstr("max_error"));
+}
+
+TEST(Simplify, RejectsInvalidInputNamingTheSource) {
+  Mesh broken = MakeIcosphere(1);
+  broken.faces[3][1] = 999;
+  SimplifyOptions options;
+  options.ratio = 0.5;
+  EXPECT_THAT(testing::ErrorOf([&] { SimplifyMesh(broken, options, nullptr, "broken.ply"); }), HasSubstr("broken.ply"));
+}
+
+}  // namespace
+}  // namespace meshloc::mesh
