@@ -35,10 +35,12 @@ DB_SOURCES := photo $(foreach m,$(MESHES),$(foreach s,$(call styles_of,$(m)),$(m
 ifeq ($(PAIRS_SOURCE),gt)
 # ml-synth ranks 20 database images per query; localization takes the first TOP_K.
 GT_PAIRS_K ?= 20
+# A file of the dataset: rules depend on the dataset's stamp, not on it.
 PAIRS_FILE := $(DATA)/pairs/gt_top$(GT_PAIRS_K).txt
-$(PAIRS_FILE): $(DATASET_STAMP) ;
+PAIRS_DEP := $(DATASET_STAMP)
 else
 PAIRS_FILE := $(W)/pairs/top$(TOP_K).txt
+PAIRS_DEP := $(PAIRS_FILE)
 $(PAIRS_FILE): $(F)/photo.h5 $(F)/query.h5 $(BIN)/ml-retrieve $(call stage_options,retrieve,$(TOP_K) $(RETRIEVE_OPTIONS))
 	@mkdir -p $(@D)
 	$(BIN)/ml-retrieve --db_features $(F)/photo.h5 --query_features $(F)/query.h5 --num $(TOP_K) $(RETRIEVE_OPTIONS) \
@@ -48,11 +50,11 @@ endif
 # ---- matching: queries against each database source ----
 MATCH_OPTIONS_FILE := $(call stage_options,match,$(MATCH_OPTIONS))
 define match_rule
-$(W)/matches/$(FEATURE)/$(1).h5: $(PAIRS_FILE) $(F)/query.h5 $(F)/$(1).h5 $(BIN)/ml-match $(MATCH_OPTIONS_FILE)
+$(W)/matches/$(FEATURE)/$(1).h5: $(PAIRS_DEP) $(F)/query.h5 $(F)/$(1).h5 $(BIN)/ml-match $(MATCH_OPTIONS_FILE)
 	@mkdir -p $$(@D)
 	$(BIN)/ml-match --pairs $(PAIRS_FILE) --features0 $(F)/query.h5 --features1 $(F)/$(1).h5 $(MATCH_OPTIONS) \
 	  --threads $(THREADS) --quiet --output $$@
 endef
 $(foreach src,$(DB_SOURCES),$(eval $(call match_rule,$(src))))
 
-FEATURE_TARGETS := $(F)/query.h5 $(foreach src,$(DB_SOURCES),$(F)/$(src).h5) $(PAIRS_FILE)
+FEATURE_TARGETS := $(F)/query.h5 $(foreach src,$(DB_SOURCES),$(F)/$(src).h5) $(PAIRS_DEP)

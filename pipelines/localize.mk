@@ -21,7 +21,7 @@ lifting_flags = $(if $(filter sfm,$(1)),--lifting sfm --model $(W)/sfm/model,\
 # $(1) mesh (or sfm), $(2) photo or style, $(3) strategy.
 define localize_rule
 $(W)/results/$(1)_$(2)_$(FEATURE)_$(3).txt: $(W)/matches/$(FEATURE)/$(call db_source,$(1),$(2)).h5 \
-    $(F)/query.h5 $(F)/$(call db_source,$(1),$(2)).h5 $(PAIRS_FILE) $(call lifting_deps,$(1)) \
+    $(F)/query.h5 $(F)/$(call db_source,$(1),$(2)).h5 $(PAIRS_DEP) $(call lifting_deps,$(1)) \
     $(BIN)/ml-localize $(LOCALIZE_OPTIONS_FILE)
 	@mkdir -p $$(@D)
 	$(BIN)/ml-localize --queries $(DATA)/queries.txt --pairs $(PAIRS_FILE) \

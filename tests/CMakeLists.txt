@@ -38,3 +38,9 @@ add_subdirectory(tools)
 add_test(NAME package.find_package
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/check_package.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(package.find_package PROPERTIES TIMEOUT 600 PASS_REGULAR_EXPRESSION "package check: ok")
+
+# The experiment DAG end to end on the tiny synthetic dataset, and its
+# incremental behaviour (tests/pipeline/smoke.sh). Needs every tool.
+add_test(NAME pipeline.smoke
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/smoke.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(pipeline.smoke PROPERTIES TIMEOUT 1200 PASS_REGULAR_EXPRESSION "pipeline smoke: ok")

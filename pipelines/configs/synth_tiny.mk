@@ -26,6 +26,7 @@ FEATURE := sift
 FEATURE_OPTIONS := --max_keypoints 2048 --max_side $(MAX_SIDE) --root_sift
 TOP_K := 5
 PAIRS_SOURCE := gt
+GT_PAIRS_K := 10
 RETRIEVE_OPTIONS := --clusters 16
 MATCH_OPTIONS := --ratio 0.8
 
@@ -33,6 +34,8 @@ LOCALIZE_OPTIONS := --top_k $(TOP_K) --max_error_px 8 --pa_half_extent 1 --pa_st
 
 TABLE2_MESH := gt
 TABLE2_STRATEGIES := I I_C_PA M_PA T_PA
+# No SfM row: twelve 320 x 240 photos overlap too little for COLMAP to
+# triangulate (ml-sfm says so); the default dataset has it.
 SFM_OPTIONS := --pairs_per_image 5
-TABLE2_SFM_STRATEGY := I_PA
+TABLE2_SFM_STRATEGY :=
 TABLE4_STRATEGY := I_PA

@@ -10,6 +10,8 @@
 set -euo pipefail
 build=$(cd "$1" && pwd)
 src=$(cd "$2" && pwd)
+# Run as a fresh make, not as part of whatever make started the tests.
+unset MAKEFLAGS MFLAGS MAKELEVEL MAKEOVERRIDES
 scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
 
