@@ -272,8 +272,7 @@ struct Workspace {
   ScoringData d;
   std::vector<int> order, inliers, round_inliers;
   std::vector<double> best_prefix;
-  std::vector<Eigen::Vector2d> x;
-  std::vector<Eigen::Vector3d> X;
+  PoseRefinementPoints refine_points;
 };
 
 // LM with `options` over the listed points (at most `max_points`, evenly
@@ -285,20 +284,23 @@ Model RefineOn(const Model& model,
                const PoseRefinementOptions& options,
                PoseRefinementReport* report,
                Workspace* ws) {
-  std::vector<Eigen::Vector2d>& x = ws->x;
-  std::vector<Eigen::Vector3d>& X = ws->X;
+  PoseRefinementPoints& p = ws->refine_points;
   const size_t m = std::min(indices.size(), max_points);
-  x.resize(m);
-  X.resize(m);
+  p.Resize(m);
   for (size_t k = 0; k < m; ++k) {
     // Evenly spaced picks over the (randomly ordered) inliers.
     const size_t j = m == indices.size() ? k : k * indices.size() / m;
-    x[k] = d.normalized[indices[j]];
-    X[k] = d.points[indices[j]];
+    const Eigen::Vector2d& x = d.normalized[indices[j]];
+    const Eigen::Vector3d& X = d.points[indices[j]];
+    p.x[k] = x.x();
+    p.y[k] = x.y();
+    p.X[k] = X.x();
+    p.Y[k] = X.y();
+    p.Z[k] = X.z();
   }
   Rigid3 pose(Eigen::Quaterniond(model.R), model.t);
   Model out = model;
-  if (RefineAbsolutePose(x, X, d.fx, d.fy, options, &pose, report)) {
+  if (RefineAbsolutePose(p, d.fx, d.fy, options, &pose, report)) {
     out.R = pose.rotation.toRotationMatrix();
     out.t = pose.translation;
   }
@@ -609,7 +611,10 @@ bool EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2D_px,
   rep.mean_points_verified = rep.num_models > 0 ? double(total_points_verified) / rep.num_models : 0.0;
 
   if (!have_best) return finish(false, "too few inliers (no hypothesis survived verification)");
-  ScoreExact(best, d, tau2, &inliers);
+  // The set to refine over: the single-precision scorer differs from the
+  // exact one only for points within ~1e-4 px of the threshold, which hardly
+  // move a Cauchy optimum; the returned inliers are exact (below).
+  ScoreFloat(best, d, tau2, &inliers);
   if (int(inliers.size()) < options.min_num_inliers) {
     rep.num_inliers = inliers.size();
     rep.inlier_ratio = double(inliers.size()) / n;

@@ -1,6 +1,7 @@
 #include "libloc/pose_refinement.h"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <utility>
@@ -10,32 +11,58 @@
 namespace meshloc::loc {
 namespace {
 
-struct LossEval {
-  double rho;
-  double weight;  // rho'(s)
-};
+// Points per SIMD block of the evaluation: 8 doubles are four SSE2 (two AVX)
+// registers per quantity.
+constexpr int kBlock = 8;
 
-inline LossEval EvaluateLoss(RobustLoss loss, double s, double c2) {
-  switch (loss) {
-    case RobustLoss::kTrivial:
-      return {s, 1.0};
-    case RobustLoss::kHuber:
-      if (s <= c2) return {s, 1.0};
-      {
-        const double r = std::sqrt(s), c = std::sqrt(c2);
-        return {2.0 * c * r - c2, c / r};
-      }
-    case RobustLoss::kCauchy: {
-      // log(1 + x) is several times cheaper than log1p in glibc and, for
-      // x >= 1e-3, within 1e-13 relative of it; log1p only where 1 + x
-      // would round x away.
-      const double x = s / c2;
-      return {c2 * (x < 1e-3 ? std::log1p(x) : std::log(1.0 + x)), 1.0 / (1.0 + x)};
+// rho(s) and the IRLS weight rho'(s) of B squared residuals s at once.
+// Plain loops over B lanes, which GCC vectorizes and keeps inline (Eigen's
+// small-array operators here were left out of line, seen in perf).
+template <RobustLoss kLoss, int B, class T>
+inline void EvaluateLoss(const T* s, T c2, T* rho, T* weight) {
+  if constexpr (kLoss == RobustLoss::kTrivial) {
+    for (int k = 0; k < B; ++k) {
+      rho[k] = s[k];
+      weight[k] = T(1);
     }
-    case RobustLoss::kTruncated:
-      return s < c2 ? LossEval{s, 1.0} : LossEval{c2, 0.0};
+  } else if constexpr (kLoss == RobustLoss::kHuber) {
+    const T c = std::sqrt(c2);
+    for (int k = 0; k < B; ++k) {
+      const T r = std::sqrt(s[k]);
+      // c / r is only used where r > c > 0 (computed everywhere: a division
+      // inside a conditional keeps GCC from vectorizing the loop).
+      const T q = c / std::max(r, c);
+      rho[k] = s[k] <= c2 ? s[k] : T(2) * c * r - c2;
+      weight[k] = s[k] <= c2 ? T(1) : q;
+    }
+  } else if constexpr (kLoss == RobustLoss::kCauchy) {
+    // c^2 log1p(x) as log(1 + x) * x / ((1 + x) - 1): the quotient corrects
+    // the rounding of 1 + x (Goldberg's log1p), so small x keeps full
+    // relative precision, and Eigen's log vectorizes where std::log1p does
+    // not (glibc's scalar log was a quarter of a call at N = 10k). Where
+    // 1 + x rounds to 1, log1p(x) = x to working precision.
+    T x[B], u[B], log_u[B], um1[B];
+    for (int k = 0; k < B; ++k) {
+      x[k] = s[k] / c2;
+      u[k] = T(1) + x[k];
+      const T d = u[k] - T(1);
+      um1[k] = d == T(0) ? T(1) : d;
+    }
+    Eigen::Map<Eigen::Array<T, B, 1>> log_out(log_u);
+    log_out = Eigen::Map<const Eigen::Array<T, B, 1>>(u).log();
+    // The divisions outside the selects: GCC vectorizes no loop that
+    // divides inside a conditional.
+    for (int k = 0; k < B; ++k) {
+      const T corrected = log_u[k] * (x[k] / um1[k]);
+      rho[k] = c2 * (u[k] == T(1) ? x[k] : corrected);
+      weight[k] = T(1) / u[k];
+    }
+  } else {
+    for (int k = 0; k < B; ++k) {
+      rho[k] = std::min(s[k], c2);
+      weight[k] = s[k] < c2 ? T(1) : T(0);
+    }
   }
-  return {s, 1.0};
 }
 
 struct System {
@@ -45,61 +72,163 @@ struct System {
   Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
 };
 
-// Cost at (R, t); with `linearize`, also J^T W J and J^T W r.
-template <RobustLoss kLoss>
-System EvaluateWith(const std::vector<Eigen::Vector2d>& normalized,
-                    const std::vector<Eigen::Vector3d>& points3D,
+// Running sums of one evaluation, B lanes each: the 20 structurally non-zero
+// upper-triangle entries of J^T W J (entry (3, 4) is always zero: du/dtx
+// and dv/dty act on different residuals), the 6 of J^T W r, the cost and the
+// residual count. Reduced across lanes once at the end. The cost is summed
+// in double for any T, so that LM compares costs of ~10^4 terms to better
+// than its relative tolerance.
+template <class T, int B>
+struct Sums {
+  T h[20][B] = {};
+  T g[6][B] = {};
+  double cost[B] = {};
+  T count[B] = {};
+};
+
+// Read-only views of structure-of-arrays points in precision T.
+template <class T>
+struct PointArrays {
+  const T *x, *y, *X, *Y, *Z;
+  size_t n;
+};
+
+// Adds points [i, i + B) at (R, t) to `sums`.
+template <RobustLoss kLoss, int B, class T>
+inline void AccumulateBlock(const PointArrays<T>& p,
+                            size_t i,
+                            T fx,
+                            T fy,
+                            T c2,
+                            const Eigen::Matrix3d& R,
+                            const Eigen::Vector3d& t,
+                            bool linearize,
+                            Sums<T, B>* sums) {
+  const T* X = p.X + i;
+  const T* Y = p.Y + i;
+  const T* Z = p.Z + i;
+  const T* x = p.x + i;
+  const T* y = p.y + i;
+  const T r00 = T(R(0, 0)), r01 = T(R(0, 1)), r02 = T(R(0, 2)), r10 = T(R(1, 0)), r11 = T(R(1, 1)), r12 = T(R(1, 2));
+  const T r20 = T(R(2, 0)), r21 = T(R(2, 1)), r22 = T(R(2, 2)), tx = T(t.x()), ty = T(t.y()), tz = T(t.z());
+  T ax[B], ay[B], az[B], depth[B], inv_z[B], u[B], v[B], rx[B], ry[B], mask[B], s[B], rho[B], weight[B];
+  for (int k = 0; k < B; ++k) {
+    // a = R X (the point rotated into the camera, before translation).
+    ax[k] = r00 * X[k] + r01 * Y[k] + r02 * Z[k];
+    ay[k] = r10 * X[k] + r11 * Y[k] + r12 * Z[k];
+    az[k] = r20 * X[k] + r21 * Y[k] + r22 * Z[k];
+    const T pz = az[k] + tz;
+    // Points behind the camera contribute nothing (their depth is replaced
+    // by 1 so that no inf or NaN reaches the sums; they are masked out).
+    mask[k] = pz > T(0) ? T(1) : T(0);
+    depth[k] = pz > T(0) ? pz : T(1);
+  }
+  // A separate loop: GCC vectorizes no loop that divides by a selected value.
+  for (int k = 0; k < B; ++k) {
+    inv_z[k] = T(1) / depth[k];
+    u[k] = (ax[k] + tx) * inv_z[k];
+    v[k] = (ay[k] + ty) * inv_z[k];
+    rx[k] = fx * (u[k] - x[k]);
+    ry[k] = fy * (v[k] - y[k]);
+    s[k] = rx[k] * rx[k] + ry[k] * ry[k];
+  }
+  EvaluateLoss<kLoss, B, T>(s, c2, rho, weight);
+  for (int k = 0; k < B; ++k) {
+    sums->cost[k] += double(mask[k] * rho[k]);
+    sums->count[k] += mask[k];
+  }
+  if (!linearize) return;
+  auto& h = sums->h;
+  auto& g = sums->g;
+  for (int k = 0; k < B; ++k) {
+    const T w = mask[k] * weight[k];
+    // d(u)/dp and d(v)/dp, scaled to pixels: gu = (fx/z, 0, -fx u/z),
+    // gv = (0, fy/z, -fy v/z); d/dw of g.p is a x g. ju4 = jv3 = 0.
+    const T gu0 = fx * inv_z[k], gu2 = -gu0 * u[k];
+    const T gv1 = fy * inv_z[k], gv2 = -gv1 * v[k];
+    const T ju0 = ay[k] * gu2, ju1 = az[k] * gu0 - ax[k] * gu2, ju2 = -ay[k] * gu0, ju3 = gu0, ju5 = gu2;
+    const T jv0 = ay[k] * gv2 - az[k] * gv1, jv1 = -ax[k] * gv2, jv2 = ax[k] * gv1, jv4 = gv1, jv5 = gv2;
+    const T wu0 = w * ju0, wu1 = w * ju1, wu2 = w * ju2, wu3 = w * ju3, wu5 = w * ju5;
+    const T wv0 = w * jv0, wv1 = w * jv1, wv2 = w * jv2, wv4 = w * jv4, wv5 = w * jv5;
+    h[0][k] += wu0 * ju0 + wv0 * jv0;   // (0, 0)
+    h[1][k] += wu0 * ju1 + wv0 * jv1;   // (0, 1)
+    h[2][k] += wu0 * ju2 + wv0 * jv2;   // (0, 2)
+    h[3][k] += wu0 * ju3;               // (0, 3)
+    h[4][k] += wv0 * jv4;               // (0, 4)
+    h[5][k] += wu0 * ju5 + wv0 * jv5;   // (0, 5)
+    h[6][k] += wu1 * ju1 + wv1 * jv1;   // (1, 1)
+    h[7][k] += wu1 * ju2 + wv1 * jv2;   // (1, 2)
+    h[8][k] += wu1 * ju3;               // (1, 3)
+    h[9][k] += wv1 * jv4;               // (1, 4)
+    h[10][k] += wu1 * ju5 + wv1 * jv5;  // (1, 5)
+    h[11][k] += wu2 * ju2 + wv2 * jv2;  // (2, 2)
+    h[12][k] += wu2 * ju3;              // (2, 3)
+    h[13][k] += wv2 * jv4;              // (2, 4)
+    h[14][k] += wu2 * ju5 + wv2 * jv5;  // (2, 5)
+    h[15][k] += wu3 * ju3;              // (3, 3)
+    h[16][k] += wu3 * ju5;              // (3, 5)
+    h[17][k] += wv4 * jv4;              // (4, 4)
+    h[18][k] += wv4 * jv5;              // (4, 5)
+    h[19][k] += wu5 * ju5 + wv5 * jv5;  // (5, 5)
+    g[0][k] += wu0 * rx[k] + wv0 * ry[k];
+    g[1][k] += wu1 * rx[k] + wv1 * ry[k];
+    g[2][k] += wu2 * rx[k] + wv2 * ry[k];
+    g[3][k] += wu3 * rx[k];
+    g[4][k] += wv4 * ry[k];
+    g[5][k] += wu5 * rx[k] + wv5 * ry[k];
+  }
+}
+
+template <class T, int B>
+void AddTo(const Sums<T, B>& sums, System* sys) {
+  // (row, column) of h[k] in AccumulateBlock.
+  static constexpr int kRow[20] = {0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 4, 4, 5};
+  static constexpr int kCol[20] = {0, 1, 2, 3, 4, 5, 1, 2, 3, 4, 5, 2, 3, 4, 5, 3, 5, 4, 5, 5};
+  auto lanes = [](const auto* a) {
+    double total = 0;
+    for (int k = 0; k < B; ++k) total += double(a[k]);
+    return total;
+  };
+  for (int k = 0; k < 20; ++k) {
+    const double value = lanes(sums.h[k]);
+    sys->H(kRow[k], kCol[k]) += value;
+    if (kRow[k] != kCol[k]) sys->H(kCol[k], kRow[k]) += value;
+  }
+  for (int c = 0; c < 6; ++c) sys->g[c] += lanes(sums.g[c]);
+  sys->cost += lanes(sums.cost);
+  sys->num_residuals += int(lanes(sums.count));
+}
+
+// Cost at (R, t); with `linearize`, also J^T W J and J^T W r. T is the
+// precision of the points and of the per-point arithmetic (double; single
+// precision for the early LM passes was measured no faster with SSE2: the
+// 16-lane blocks spill registers).
+template <RobustLoss kLoss, class T>
+System EvaluateWith(const PointArrays<T>& p,
                     double fx,
                     double fy,
                     double c2,
                     const Eigen::Matrix3d& R,
                     const Eigen::Vector3d& t,
                     bool linearize) {
+  constexpr int kB = kBlock;
   System sys;
-  // The 21 upper-triangle entries of H and the 6 of g in local scalars (the
-  // compiler keeps them in registers; writing through sys.H each point was
-  // measured ~2x slower), mirrored into sys.H at the end.
-  double h[21] = {};
-  double g[6] = {};
-  double cost = 0;
-  int num_residuals = 0;
-  for (size_t i = 0; i < normalized.size(); ++i) {
-    const Eigen::Vector3d a = R * points3D[i];
-    const double pz = a.z() + t.z();
-    if (!(pz > 0.0)) continue;
-    const double inv_z = 1.0 / pz;
-    const double u = (a.x() + t.x()) * inv_z, v = (a.y() + t.y()) * inv_z;
-    const double rx = fx * (u - normalized[i].x()), ry = fy * (v - normalized[i].y());
-    const LossEval l = EvaluateLoss(kLoss, rx * rx + ry * ry, c2);
-    cost += l.rho;
-    ++num_residuals;
-    if (!linearize || l.weight == 0.0) continue;
-    // d(u)/dp and d(v)/dp, scaled to pixels: gu = (fx/z, 0, -fx u/z),
-    // gv = (0, fy/z, -fy v/z); d/dw of g.p is a x g.
-    const double gu0 = fx * inv_z, gu2 = -gu0 * u;
-    const double gv1 = fy * inv_z, gv2 = -gv1 * v;
-    const double ju[6] = {a.y() * gu2, a.z() * gu0 - a.x() * gu2, -a.y() * gu0, gu0, 0.0, gu2};
-    const double jv[6] = {a.y() * gv2 - a.z() * gv1, -a.x() * gv2, a.x() * gv1, 0.0, gv1, gv2};
-    const double w = l.weight;
-    int k = 0;
-    for (int c = 0; c < 6; ++c) {
-      const double wu = w * ju[c], wv = w * jv[c];
-      for (int r = 0; r <= c; ++r) h[k++] += wu * ju[r] + wv * jv[r];
-      g[c] += wu * rx + wv * ry;
+  size_t i = 0;
+  {
+    Sums<T, kB> sums;
+    for (; i + kB <= p.n; i += kB) {
+      AccumulateBlock<kLoss, kB, T>(p, i, T(fx), T(fy), T(c2), R, t, linearize, &sums);
     }
+    AddTo(sums, &sys);
   }
-  sys.cost = cost;
-  sys.num_residuals = num_residuals;
-  int k = 0;
-  for (int c = 0; c < 6; ++c) {
-    for (int r = 0; r <= c; ++r) sys.H(r, c) = sys.H(c, r) = h[k++];
-    sys.g[c] = g[c];
-  }
+  Sums<T, 1> tail;
+  for (; i < p.n; ++i) AccumulateBlock<kLoss, 1, T>(p, i, T(fx), T(fy), T(c2), R, t, linearize, &tail);
+  AddTo(tail, &sys);
   return sys;
 }
 
-System Evaluate(const std::vector<Eigen::Vector2d>& normalized,
-                const std::vector<Eigen::Vector3d>& points3D,
+template <class T>
+System Evaluate(const PointArrays<T>& p,
                 double fx,
                 double fy,
                 RobustLoss loss,
@@ -109,15 +238,73 @@ System Evaluate(const std::vector<Eigen::Vector2d>& normalized,
                 bool linearize) {
   switch (loss) {
     case RobustLoss::kTrivial:
-      return EvaluateWith<RobustLoss::kTrivial>(normalized, points3D, fx, fy, c2, R, t, linearize);
+      return EvaluateWith<RobustLoss::kTrivial, T>(p, fx, fy, c2, R, t, linearize);
     case RobustLoss::kHuber:
-      return EvaluateWith<RobustLoss::kHuber>(normalized, points3D, fx, fy, c2, R, t, linearize);
+      return EvaluateWith<RobustLoss::kHuber, T>(p, fx, fy, c2, R, t, linearize);
     case RobustLoss::kCauchy:
-      return EvaluateWith<RobustLoss::kCauchy>(normalized, points3D, fx, fy, c2, R, t, linearize);
+      return EvaluateWith<RobustLoss::kCauchy, T>(p, fx, fy, c2, R, t, linearize);
     case RobustLoss::kTruncated:
-      return EvaluateWith<RobustLoss::kTruncated>(normalized, points3D, fx, fy, c2, R, t, linearize);
+      return EvaluateWith<RobustLoss::kTruncated, T>(p, fx, fy, c2, R, t, linearize);
   }
-  return EvaluateWith<RobustLoss::kTrivial>(normalized, points3D, fx, fy, c2, R, t, linearize);
+  return EvaluateWith<RobustLoss::kTrivial, T>(p, fx, fy, c2, R, t, linearize);
+}
+
+// The LM step from `sys` with damping mu: [w; dt] (rotation vector, radians;
+// translation, world units), or non-finite entries when A is singular.
+Eigen::Matrix<double, 6, 1> SolveStep(const System& sys, double mu) {
+  Eigen::Matrix<double, 6, 6> A = sys.H;
+  A.diagonal() += mu * sys.H.diagonal().cwiseMax(1e-12);
+  return A.ldlt().solve(-sys.g);
+}
+
+void ApplyStep(const Eigen::Matrix<double, 6, 1>& step, Eigen::Matrix3d* R, Eigen::Vector3d* t) {
+  const Eigen::Vector3d w = step.head<3>();
+  const double angle = w.norm();
+  if (angle > 0) *R = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() * *R;
+  *t += step.tail<3>();
+}
+
+enum class LmEnd { kConverged, kMaxIterations, kSingular };
+
+// Levenberg-Marquardt from (R, t), where `sys` is the linearized system, for
+// at most max_iterations steps; `eval(R, t)` linearizes at a candidate.
+// Counts the steps tried in `iterations`.
+template <class Eval>
+LmEnd RunLm(const Eval& eval,
+            const PoseRefinementOptions& options,
+            int max_iterations,
+            Eigen::Matrix3d* R,
+            Eigen::Vector3d* t,
+            System* sys,
+            double* mu,
+            int* iterations) {
+  for (int it = 0; it < max_iterations; ++it) {
+    ++*iterations;
+    if (sys->g.norm() < 1e-16) return LmEnd::kConverged;
+    const Eigen::Matrix<double, 6, 1> step = SolveStep(*sys, *mu);
+    if (!step.allFinite()) return LmEnd::kSingular;
+    Eigen::Matrix3d R_new = *R;
+    Eigen::Vector3d t_new = *t;
+    ApplyStep(step, &R_new, &t_new);
+    System cand = eval(R_new, t_new);
+    // Accept only if no point fell behind the camera (the cost would drop for
+    // the wrong reason) and the cost decreased.
+    if (cand.num_residuals == sys->num_residuals && cand.cost <= sys->cost) {
+      const double decrease = sys->cost - cand.cost;
+      *R = R_new;
+      *t = t_new;
+      *sys = std::move(cand);
+      *mu = std::max(*mu * 0.1, 1e-12);
+      if (decrease <= options.function_tolerance * std::max(sys->cost, 1e-300) ||
+          step.norm() <= options.step_tolerance * (1.0 + t->norm())) {
+        return LmEnd::kConverged;
+      }
+    } else {
+      *mu *= 10.0;
+      if (*mu > 1e12) return LmEnd::kConverged;
+    }
+  }
+  return LmEnd::kMaxIterations;
 }
 
 }  // namespace
@@ -176,6 +363,10 @@ Json PoseRefinementReport::ToJson() const {
               {"converged", converged}};
 }
 
+void PoseRefinementPoints::Resize(size_t n) {
+  for (std::vector<double>* a : {&x, &y, &X, &Y, &Z}) a->resize(n);
+}
+
 bool RefineAbsolutePose(const std::vector<Eigen::Vector2d>& normalized,
                         const std::vector<Eigen::Vector3d>& points3D,
                         double fx,
@@ -183,64 +374,54 @@ bool RefineAbsolutePose(const std::vector<Eigen::Vector2d>& normalized,
                         const PoseRefinementOptions& options,
                         Rigid3* cam_from_world,
                         PoseRefinementReport* report) {
-  options.Check();
   ThrowUnless(normalized.size() == points3D.size(),
               ErrorLocation{},
               "RefineAbsolutePose: " + std::to_string(normalized.size()) + " keypoints but " +
                   std::to_string(points3D.size()) + " 3D points");
+  PoseRefinementPoints points;
+  points.Resize(normalized.size());
+  for (size_t i = 0; i < normalized.size(); ++i) {
+    points.x[i] = normalized[i].x();
+    points.y[i] = normalized[i].y();
+    points.X[i] = points3D[i].x();
+    points.Y[i] = points3D[i].y();
+    points.Z[i] = points3D[i].z();
+  }
+  return RefineAbsolutePose(points, fx, fy, options, cam_from_world, report);
+}
+
+bool RefineAbsolutePose(const PoseRefinementPoints& points,
+                        double fx,
+                        double fy,
+                        const PoseRefinementOptions& options,
+                        Rigid3* cam_from_world,
+                        PoseRefinementReport* report) {
+  options.Check();
+  const size_t n = points.size();
+  ThrowUnless(points.y.size() == n && points.X.size() == n && points.Y.size() == n && points.Z.size() == n,
+              ErrorLocation{},
+              "RefineAbsolutePose: the point arrays differ in length");
   PoseRefinementReport local;
   PoseRefinementReport& rep = report ? *report : local;
   rep = PoseRefinementReport{};
   const double c2 = options.loss_scale_px * options.loss_scale_px;
   Eigen::Matrix3d R = cam_from_world->rotation.normalized().toRotationMatrix();
   Eigen::Vector3d t = cam_from_world->translation;
+  const PointArrays<double> pd{points.x.data(), points.y.data(), points.X.data(), points.Y.data(), points.Z.data(), n};
+  auto eval_double = [&](const Eigen::Matrix3d& R_c, const Eigen::Vector3d& t_c) {
+    return Evaluate(pd, fx, fy, options.loss, c2, R_c, t_c, true);
+  };
 
-  System sys = Evaluate(normalized, points3D, fx, fy, options.loss, c2, R, t, true);
+  System sys = eval_double(R, t);
   rep.initial_cost = rep.final_cost = sys.cost;
   rep.num_residuals = sys.num_residuals;
   if (sys.num_residuals < 3) return false;
   double mu = 1e-4;
-  for (int it = 0; it < options.max_iterations; ++it) {
-    rep.iterations = it + 1;
-    if (sys.g.norm() < 1e-16) {
-      rep.converged = true;
-      break;
-    }
-    Eigen::Matrix<double, 6, 6> A = sys.H;
-    A.diagonal() += mu * sys.H.diagonal().cwiseMax(1e-12);
-    const Eigen::Matrix<double, 6, 1> step = A.ldlt().solve(-sys.g);
-    if (!step.allFinite()) {
-      if (it == 0) return false;
-      break;
-    }
-    const Eigen::Vector3d w = step.head<3>();
-    const double angle = w.norm();
-    const Eigen::Matrix3d dR =
-        angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
-    const Eigen::Matrix3d R_new = dR * R;
-    const Eigen::Vector3d t_new = t + step.tail<3>();
-    System cand = Evaluate(normalized, points3D, fx, fy, options.loss, c2, R_new, t_new, true);
-    // Accept only if no point fell behind the camera (the cost would drop for
-    // the wrong reason) and the cost decreased.
-    if (cand.num_residuals == sys.num_residuals && cand.cost <= sys.cost) {
-      const double decrease = sys.cost - cand.cost;
-      R = R_new;
-      t = t_new;
-      sys = std::move(cand);
-      mu = std::max(mu * 0.1, 1e-12);
-      if (decrease <= options.function_tolerance * std::max(sys.cost, 1e-300) ||
-          step.norm() <= options.step_tolerance * (1.0 + t.norm())) {
-        rep.converged = true;
-        break;
-      }
-    } else {
-      mu *= 10.0;
-      if (mu > 1e12) {
-        rep.converged = true;
-        break;
-      }
-    }
-  }
+  int iterations = 0;
+  const LmEnd end = RunLm(eval_double, options, options.max_iterations, &R, &t, &sys, &mu, &iterations);
+  if (end == LmEnd::kSingular && iterations == 1) return false;
+  rep.iterations = iterations;
+  rep.converged = end == LmEnd::kConverged;
   rep.final_cost = sys.cost;
   cam_from_world->rotation = Eigen::Quaterniond(R).normalized();
   cam_from_world->translation = t;

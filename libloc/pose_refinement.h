@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -55,6 +56,16 @@ struct PoseRefinementReport {
   Json ToJson() const;
 };
 
+// The same data as structure-of-arrays (the layout the evaluation runs on, a
+// few points at a time with SIMD): normalized keypoints (x, y) and 3D points
+// (X, Y, Z), all of one length.
+struct PoseRefinementPoints {
+  std::vector<double> x, y, X, Y, Z;
+
+  size_t size() const { return x.size(); }
+  void Resize(size_t n);
+};
+
 // Refines `cam_from_world` in place. `normalized` are undistorted normalized
 // keypoints (x/z, y/z); residuals are scaled to pixels by (fx, fy). Points
 // behind the camera contribute nothing to the cost or the step. Returns false
@@ -62,6 +73,14 @@ struct PoseRefinementReport {
 // are singular at the start.
 bool RefineAbsolutePose(const std::vector<Eigen::Vector2d>& normalized,
                         const std::vector<Eigen::Vector3d>& points3D,
+                        double fx,
+                        double fy,
+                        const PoseRefinementOptions& options,
+                        Rigid3* cam_from_world,
+                        PoseRefinementReport* report = nullptr);
+
+// As above, on structure-of-arrays points (no conversion).
+bool RefineAbsolutePose(const PoseRefinementPoints& points,
                         double fx,
                         double fy,
                         const PoseRefinementOptions& options,

@@ -3,6 +3,10 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
 #include "libloc/correspondences.h"
 #include "libmesh/error.h"
 #include "tests/libloc/synthetic_matches.h"
@@ -50,6 +54,84 @@ TEST(PoseRefinement, CauchyResistsOutliersWhereTrivialDoesNot) {
   // 20 % gross outliers: least squares is dragged far off, Cauchy is not.
   EXPECT_LT(RotationErrorDeg(robust, m.cam_from_world), 0.05);
   EXPECT_GT(RotationErrorDeg(plain, m.cam_from_world), 4 * RotationErrorDeg(robust, m.cam_from_world));
+}
+
+// 13 points at the identity pose: one SIMD block of 8 and a tail of 5, with
+// points 2, 9 and 12 behind the camera. Keypoint k is offset from its
+// projection by r_k pixels (fx = fy = 500), so the cost is sum rho(r_k^2).
+struct KnownResiduals {
+  PoseRefinementPoints points;
+  std::vector<double> s;  // squared residuals of the points in front, px^2
+};
+
+KnownResiduals MakeKnownResiduals() {
+  KnownResiduals k;
+  k.points.Resize(13);
+  for (int i = 0; i < 13; ++i) {
+    const double z = 2.0 + 0.5 * i, px = 0.01 * (i - 6), py = 0.02 * (3 - i);
+    const bool behind = i == 2 || i == 9 || i == 12;
+    k.points.X[size_t(i)] = px * z;
+    k.points.Y[size_t(i)] = py * z;
+    k.points.Z[size_t(i)] = behind ? -z : z;
+    // Residuals of 0.1 to 1.3 px, split between x and y.
+    const double r = 0.1 * (i + 1);
+    k.points.x[size_t(i)] = px - 0.6 * r / 500.0;
+    k.points.y[size_t(i)] = py - 0.8 * r / 500.0;
+    if (!behind) k.s.push_back(r * r);
+  }
+  return k;
+}
+
+TEST(PoseRefinement, CostIsTheSumOfTheLossOverPointsInFront) {
+  for (RobustLoss loss : {RobustLoss::kTrivial, RobustLoss::kHuber, RobustLoss::kCauchy, RobustLoss::kTruncated}) {
+    for (double scale_px : {0.7, 1e4}) {
+      // scale 1e4 px: s / c^2 = 1e-10 to 2e-8, where Cauchy's log(1 + x)
+      // alone would be off by up to 1e-6 relative (the log1p correction).
+      const KnownResiduals k = MakeKnownResiduals();
+      PoseRefinementOptions options;
+      options.loss = loss;
+      options.loss_scale_px = scale_px;
+      options.max_iterations = 1;
+      const double c2 = options.loss_scale_px * options.loss_scale_px;
+      double expected = 0;
+      for (double s : k.s) {
+        switch (loss) {
+          case RobustLoss::kTrivial:
+            expected += s;
+            break;
+          case RobustLoss::kHuber:
+            expected += s <= c2 ? s : 2.0 * std::sqrt(c2 * s) - c2;
+            break;
+          case RobustLoss::kCauchy:
+            expected += c2 * std::log1p(s / c2);
+            break;
+          case RobustLoss::kTruncated:
+            expected += std::min(s, c2);
+            break;
+        }
+      }
+      Rigid3 pose;
+      PoseRefinementReport report;
+      ASSERT_TRUE(RefineAbsolutePose(k.points, 500.0, 500.0, options, &pose, &report));
+      EXPECT_EQ(report.num_residuals, 10);
+      // The projections and residuals themselves round at ~1e-16 relative;
+      // 1e-12 leaves room for the sum and is far below 3-4 lost digits.
+      EXPECT_NEAR(report.initial_cost, expected, 1e-12 * expected) << RobustLossToString(loss) << " " << scale_px;
+    }
+  }
+}
+
+TEST(PoseRefinement, ArraysOfDifferentLengthsThrow) {
+  PoseRefinementPoints points;
+  points.Resize(5);
+  points.Z.resize(4);
+  Rigid3 pose;
+  try {
+    RefineAbsolutePose(points, 500.0, 500.0, PoseRefinementOptions{}, &pose);
+    FAIL() << "no throw";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("differ in length"));
+  }
 }
 
 TEST(PoseRefinement, TooFewPointsReturnsFalseAndKeepsPose) {
