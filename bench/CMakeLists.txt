@@ -44,6 +44,11 @@ add_executable(matching_bench matching_bench.cc)
 target_link_libraries(matching_bench PRIVATE meshloc::loc meshloc_opencv_features2d)
 meshloc_set_warnings(matching_bench)
 
+# localize_bench: end-to-end queries per second and time per phase (SIFT,
+# VLAD, h5 reads, matching, lifting, strategy, RANSAC, PA); cv::BFMatcher anchor.
+add_executable(localize_bench localize_bench.cc)
+target_link_libraries(localize_bench PRIVATE meshloc::loc meshloc_opencv_features2d)
+meshloc_set_warnings(localize_bench)
 # poisson_bench: ml-poisson native vs colmap poisson_mesher (runs the tools).
 add_executable(poisson_bench poisson_bench.cc)
 target_link_libraries(poisson_bench PRIVATE meshloc::mesh)

@@ -1,10 +1,15 @@
-// matching_bench: MatchFeatures (one GEMM per block, both directions from the
-// same distances) against OpenCV's cv::BFMatcher doing the same job --
-// knnMatch(k = 2) in both directions, Lowe's ratio on each, mutual check --
-// on the same RootSIFT-like descriptors, single-threaded. Prints the times,
-// their ratio and how many matches agree.
+// matching_bench: MatchFeatures (both directions from the same distances),
+// with its run-time-chosen kernel (AVX2 + FMA where the CPU has it) and with
+// the portable one (Eigen GEMM at the build's baseline ISA), against OpenCV's
+// cv::BFMatcher doing the same job -- knnMatch(k = 2) in both directions,
+// Lowe's ratio on each, mutual check -- on the same RootSIFT-like
+// descriptors, single-threaded. Prints median wall and CPU times, the rate in
+// GFLOP/s of the n0 x n1 x D distance GEMM (2 n0 n1 D flops) each achieves,
+// the ratios, and how many matches agree.
 //
 //   matching_bench [--n0 4096] [--n1 4096] [--repeats 5]
+#include <time.h>
+
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
 #include <algorithm>
@@ -13,6 +18,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 #include <random>
+#include <tuple>
 #include <vector>
 
 #include "libloc/matching.h"
@@ -24,6 +30,16 @@ using meshloc::loc::MatchOptions;
 using meshloc::loc::PairMatches;
 
 constexpr int kDim = 128;
+
+struct Times {
+  double wall = 0, cpu = 0;
+};
+
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 // Non-negative, sparse-ish unit vectors like RootSIFT.
 Eigen::VectorXf RandomDescriptor(std::mt19937& rng) {
@@ -95,29 +111,47 @@ int main(int argc, char** argv) {
   const cv::Mat ma(n0, kDim, CV_32F, a.descriptors.data()), mb(n1, kDim, CV_32F, b.descriptors.data());
   MatchOptions options;  // ratio 0.8, mutual
 
+  // Medians of wall and thread CPU time (the latter is what a loaded machine
+  // distorts least).
   auto median_seconds = [&](auto&& run) {
-    std::vector<double> times;
+    std::vector<double> wall, cpu;
     for (int r = 0; r < repeats; ++r) {
       const auto t0 = std::chrono::steady_clock::now();
+      const double c0 = ThreadCpuSeconds();
       run();
-      times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      cpu.push_back(ThreadCpuSeconds() - c0);
+      wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }
-    std::nth_element(times.begin(), times.begin() + times.size() / 2, times.end());
-    return times[times.size() / 2];
+    for (auto* v : {&wall, &cpu}) std::nth_element(v->begin(), v->begin() + v->size() / 2, v->end());
+    return Times{wall[wall.size() / 2], cpu[cpu.size() / 2]};
   };
-  PairMatches ours;
+  PairMatches ours, portable;
   std::vector<int> theirs;
-  const double t_ours = median_seconds([&] { ours = meshloc::loc::MatchFeatures(a, b, options); });
-  const double t_cv = median_seconds([&] { theirs = OpenCvMutualRatio(ma, mb, 0.8f); });
-  size_t agree = 0, n_ours = 0, n_cv = 0;
+  MatchOptions portable_options = options;
+  portable_options.kernel = meshloc::loc::MatchKernel::kPortable;
+  const Times t_ours = median_seconds([&] { ours = meshloc::loc::MatchFeatures(a, b, options); });
+  const Times t_portable = median_seconds([&] { portable = meshloc::loc::MatchFeatures(a, b, portable_options); });
+  const Times t_cv = median_seconds([&] { theirs = OpenCvMutualRatio(ma, mb, 0.8f); });
+  size_t agree = 0, agree_portable = 0, n_ours = 0, n_portable = 0, n_cv = 0;
   for (int i = 0; i < n0; ++i) {
     n_ours += ours.matches0[i] >= 0;
+    n_portable += portable.matches0[i] >= 0;
     n_cv += theirs[i] >= 0;
     agree += ours.matches0[i] >= 0 && ours.matches0[i] == theirs[i];
+    agree_portable += ours.matches0[i] >= 0 && ours.matches0[i] == portable.matches0[i];
   }
+  const double gflop = 2.0 * n0 * n1 * kDim * 1e-9;
   std::printf("descriptors %d x %d, D = %d, ratio 0.8, mutual, 1 thread, median of %d\n", n0, n1, kDim, repeats);
-  std::printf("MatchFeatures      %8.1f ms  %zu matches\n", 1e3 * t_ours, n_ours);
-  std::printf("cv::BFMatcher x2   %8.1f ms  %zu matches\n", 1e3 * t_cv, n_cv);
-  std::printf("speed-up %.2fx, %zu matches identical\n", t_cv / t_ours, agree);
+  std::printf("| matcher | wall ms | CPU ms | GEMM GFLOP/s (CPU) | matches |\n|---|---|---|---|---|\n");
+  for (const auto& [name, t, n] : {std::tuple{"MatchFeatures (auto)", t_ours, n_ours},
+                                   std::tuple{"MatchFeatures (portable)", t_portable, n_portable},
+                                   std::tuple{"cv::BFMatcher x2", t_cv, n_cv}}) {
+    std::printf("| %s | %.1f | %.1f | %.1f | %zu |\n", name, 1e3 * t.wall, 1e3 * t.cpu, gflop / t.cpu, n);
+  }
+  std::printf("CPU-time speed-up of auto: %.2fx over portable, %.2fx over cv::BFMatcher\n",
+              t_portable.cpu / t_ours.cpu,
+              t_cv.cpu / t_ours.cpu);
+  std::printf(
+      "auto's matches identical to cv::BFMatcher's: %zu, to portable's: %zu (of %zu)\n", agree, agree_portable, n_ours);
   return 0;
 }

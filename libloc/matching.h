@@ -27,6 +27,15 @@
 
 namespace meshloc::loc {
 
+// How the distances are computed. kAuto: a fused AVX2 + FMA GEMM and scan
+// when the CPU has them (chosen at run time), else kPortable: Eigen's GEMM at
+// the build's baseline instruction set, then a scalar scan. The two sum the
+// dot products in different orders, so a near-tie (distances equal to float
+// rounding) can resolve differently between them; integer-valued descriptors
+// give identical matches. On one machine the result never depends on
+// threads or blocking.
+enum class MatchKernel { kAuto, kPortable };
+
 struct MatchOptions {
   // Lowe's ratio on (unsquared) distances, in (0, 1]; 1 disables it. hloc's
   // NN-ratio uses 0.8 for SIFT.
@@ -35,6 +44,7 @@ struct MatchOptions {
   // For unit descriptors distances lie in [0, 2].
   double max_distance = 0.0;
   bool mutual_check = true;
+  MatchKernel kernel = MatchKernel::kAuto;
 
   // Throws meshloc::Error naming the bad field.
   void Check() const;

@@ -150,19 +150,66 @@ ImageFeatures RandomIntegerFeatures(size_t n, int d, int levels, uint32_t seed) 
 }
 
 TEST(Matching, IdenticalToBruteForceReference) {
-  // 1500 rows > the 1024-row GEMM block; 4 levels in 8-D gives many ties.
+  // Both kernels (kAuto is the AVX2 one on a CPU that has it). 1500 rows > the
+  // portable kernel's 1024-row GEMM block and the AVX2 kernel's 240-row cache
+  // block; 4 levels in 8-D gives many ties; 37 x 53 in 5-D leaves partial
+  // 6-row tiles, a padded 16-column panel and a dimension that is no multiple
+  // of the vector width.
   const std::vector<std::tuple<size_t, size_t, int, int>> cases = {
-      {300, 250, 16, 8}, {1500, 200, 8, 4}, {1, 1, 4, 3}, {2, 1, 4, 3}};
+      {300, 250, 16, 8}, {1500, 200, 8, 4}, {37, 53, 5, 3}, {1, 1, 4, 3}, {2, 1, 4, 3}};
   for (const auto& [na, nb, d, levels] : cases) {
     const ImageFeatures a = RandomIntegerFeatures(na, d, levels, 1), b = RandomIntegerFeatures(nb, d, levels, 2);
-    for (const MatchOptions& o :
+    for (MatchOptions o :
          {Options(0.8, 0, true), Options(0.9, 0, false), Options(1.0, 3.0, true), Options(1.0, 0, false)}) {
-      const PairMatches fast = MatchFeatures(a, b, o);
       const PairMatches reference = BruteForce(a, b, o);
-      EXPECT_EQ(fast.matches0, reference.matches0)
-          << na << "x" << nb << " ratio " << o.ratio_test << " mutual " << o.mutual_check;
+      for (const MatchKernel kernel : {MatchKernel::kAuto, MatchKernel::kPortable}) {
+        o.kernel = kernel;
+        const PairMatches fast = MatchFeatures(a, b, o);
+        EXPECT_EQ(fast.matches0, reference.matches0)
+            << na << "x" << nb << " ratio " << o.ratio_test << " mutual " << o.mutual_check << " portable "
+            << (kernel != MatchKernel::kAuto);
+      }
     }
   }
+}
+
+TEST(Matching, KernelsAgreeOnFloatDescriptors) {
+  // Float descriptors: the kernels round the distances differently
+  // (about 1e-7 relative), so only a ratio or nearest-neighbour decision
+  // within that of its threshold could differ; among ~1000 matches of random
+  // 32-D descriptors none is expected that close, and a broken kernel would
+  // differ in most.
+  std::mt19937 rng(7);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  auto random_unit = [&](size_t n) {
+    ImageFeatures f;
+    f.descriptor_dim = 32;
+    for (size_t i = 0; i < n; ++i) {
+      f.keypoints.emplace_back(float(i), 0.0f);
+      std::vector<float> v(32);
+      float norm = 0;
+      for (float& x : v) {
+        x = normal(rng);
+        norm += x * x;
+      }
+      for (float x : v) f.descriptors.push_back(x / std::sqrt(norm));
+    }
+    return f;
+  };
+  const ImageFeatures a = random_unit(1000);
+  ImageFeatures b = random_unit(700);
+  // Noisy copies of a's first 600 in b, so that there is something to match.
+  for (size_t i = 0; i < 600; ++i) {
+    for (int k = 0; k < 32; ++k) b.descriptors[i * 32 + k] = a.descriptors[i * 32 + k] + 0.05f * normal(rng);
+  }
+  MatchOptions o = Options(0.8, 0, true);
+  const PairMatches fast = MatchFeatures(a, b, o);
+  o.kernel = MatchKernel::kPortable;
+  const PairMatches portable = MatchFeatures(a, b, o);
+  EXPECT_GT(portable.NumMatches(), 500u);
+  EXPECT_EQ(fast.matches0, portable.matches0);
+  ASSERT_EQ(fast.scores0.size(), portable.scores0.size());
+  for (size_t i = 0; i < fast.scores0.size(); ++i) EXPECT_NEAR(fast.scores0[i], portable.scores0[i], 1e-5f) << i;
 }
 
 TEST(Matching, EmptyImagesAndBadInput) {
