@@ -1,23 +1,26 @@
 #!/usr/bin/env bash
 # Manual benchmark (not part of `make test` or `make bench`): per-vertex AO by
 # ml-ao against MeshLab's "Ambient Occlusion" filter on the same mesh, one
-# core each. Prints both times, the time ratio and Pearson's r between
-# MeshLab's per-vertex quality and our `ao` scalar.
+# core each (both pinned to CPU 0), in the same run. Prints both CPU times
+# (user + sys of the process, including reading the mesh and writing the
+# result; wall time is distorted when the machine is shared), the ratio, and
+# Pearson's r between MeshLab's per-vertex quality and our `ao` scalar.
 #
 # Needs the `meshlab` and `xvfb` Debian packages (an anchor for this
-# measurement only, not a meshloc dependency).
+# measurement only, not a meshloc dependency) and GNU time (/usr/bin/time).
 #
-#   bash bench/ao_vs_meshlab.sh build/bin/ml-ao build/testdata/dragon/dragon_vrip.ply [views] [our rays...]
+#   bash bench/ao_vs_meshlab.sh build/bin/ml-ao build/testdata/dragon/dragon_vrip.ply [views] [run...]
 #
 # MeshLab runs once with `views` (default 128) directions; ml-ao runs once for
-# each of `our rays` (default: the same count).
+# each `run`, written RAYS[:SMOOTH[:BUILD_QUALITY]] (--rays, --smooth,
+# --build_quality; default: the MeshLab view count with ml-ao's defaults).
 set -euo pipefail
 ml_ao=${1:?path to ml-ao}
 mesh=${2:?input mesh (.ply)}
 rays=${3:-128}
 shift $(( $# < 3 ? $# : 3 ))
-our_rays=("$@")
-[ ${#our_rays[@]} -gt 0 ] || our_rays=("$rays")
+runs=("$@")
+[ ${#runs[@]} -gt 0 ] || runs=("$rays")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
@@ -36,9 +39,8 @@ cat > "$work/ao.mlx" <<MLX
 </FilterScript>
 MLX
 
-now() { date +%s.%N; }
 compare() {
-  python3 - "$work/meshlab.ply" "$work/ours.ply" "$t0" "$t_meshlab" "$1" "$2" <<'PY'
+  python3 - "$work/meshlab.ply" "$work/ours.ply" "$work/meshlab.time" "$work/ours.time" <<'PY'
 import math, struct, sys
 
 TYPES = {"char": "b", "int8": "b", "uchar": "B", "uint8": "B", "short": "h", "int16": "h",
@@ -85,24 +87,31 @@ sxy = sum((a - mx) * (b - my) for a, b in zip(meshlab, ours))
 sxx = sum((a - mx) ** 2 for a in meshlab)
 syy = sum((b - my) ** 2 for b in ours)
 r = sxy / math.sqrt(sxx * syy)
-t0, t_meshlab, t1, t2 = map(float, sys.argv[3:7])
-meshlab_s, ours_s = t_meshlab - t0, t2 - t1
+def cpu_and_wall(path):
+    user, system, wall = map(float, open(path).read().split()[-3:])
+    return user + system, wall
+
+meshlab_cpu, meshlab_wall = cpu_and_wall(sys.argv[3])
+ours_cpu, ours_wall = cpu_and_wall(sys.argv[4])
 print(f"vertices {n}")
-print(f"meshlab  {meshlab_s:8.2f} s (wall, one core, includes load/save)")
-print(f"ml-ao    {ours_s:8.2f} s (wall, one core, includes load/save)")
-print(f"speed-up {meshlab_s / ours_s:8.2f}x")
+print(f"meshlab  {meshlab_cpu:8.2f} s CPU ({meshlab_wall:.2f} s wall)")
+print(f"ml-ao    {ours_cpu:8.2f} s CPU ({ours_wall:.2f} s wall)")
+print(f"speed-up {meshlab_cpu / ours_cpu:8.2f}x (CPU)")
 print(f"pearson r {r:.4f}")
 PY
 }
 
-t0=$(now)
-taskset -c 0 xvfb-run -a meshlabserver -i "$mesh" -o "$work/meshlab.ply" -m vq -s "$work/ao.mlx" > "$work/meshlab.log" 2>&1 \
+echo "load: $(uptime)"
+taskset -c 0 xvfb-run -a /usr/bin/time -f "%U %S %e" -o "$work/meshlab.time" \
+  meshlabserver -i "$mesh" -o "$work/meshlab.ply" -m vq -s "$work/ao.mlx" > "$work/meshlab.log" 2>&1 \
   || { cat "$work/meshlab.log"; exit 1; }
-t_meshlab=$(now)
-for n in "${our_rays[@]}"; do
-  t1=$(now)
-  taskset -c 0 "$ml_ao" --quiet --threads 1 --rays "$n" --input "$mesh" --output "$work/ours.ply"
-  t2=$(now)
-  echo "== ml-ao --rays $n vs MeshLab reqViews=$rays"
-  compare "$t1" "$t2"
+for run in "${runs[@]}"; do
+  IFS=: read -r n smooth quality <<< "$run"
+  flags=(--rays "$n")
+  [ -z "${smooth:-}" ] || flags+=(--smooth "$smooth")
+  [ -z "${quality:-}" ] || flags+=(--build_quality "$quality")
+  taskset -c 0 /usr/bin/time -f "%U %S %e" -o "$work/ours.time" \
+    "$ml_ao" --quiet --threads 1 "${flags[@]}" --input "$mesh" --output "$work/ours.ply"
+  echo "== ml-ao ${flags[*]} vs MeshLab reqViews=$rays (load: $(cut -d' ' -f1-3 /proc/loadavg))"
+  compare
 done

@@ -17,6 +17,15 @@
 // the origin and a vertex on a thin wall or a boundary does not hit its own
 // surface; the offset must stay below the thinnest wall (the default,
 // 1e-5 of the bounding-box diagonal, is 5 mm on a 500 m scene).
+//
+// Smoothing: the per-vertex estimates carry independent Monte-Carlo noise
+// (variance about p(1-p)/num_rays), while the true AO of adjacent vertices of
+// a fine mesh is nearly equal, so averaging each vertex with its 1-ring
+// neighbours (Jacobi iterations, `smoothing_iterations`) divides the noise
+// variance by about the ring size (~7) at the cost of a blur of a ring or
+// two. On the Stanford dragon against MeshLab's 128-view AO it lifts Pearson's
+// r at 8 rays from 0.944 to 0.988 (docs/RENDER.md), so 1 iteration is the
+// default. It averages only values, so a uniformly lit region keeps its mean.
 #pragma once
 
 #include <cstdint>
@@ -36,8 +45,15 @@ struct AoOptions {
   double offset = 0.0;
   uint64_t random_seed = 0;
   int num_threads = 0;  // 0 = all cores
-  // Rays per Embree call: 1 (rtcOccluded1) or 16 (rtcOccluded16).
+  // Rays per Embree call: 1 (rtcOccluded1, vertex by vertex) or 16
+  // (rtcOccluded16, one ray each of 16 vertices consecutive in Morton order,
+  // so the packet's origins are close). Same result either way.
   int packet_size = 16;
+  // Iterations of 1-ring averaging of the Monte-Carlo estimate (0 = off,
+  // <= 100; see the file comment). Assumes the mesh resolves the AO, i.e.
+  // edges much shorter than the distances to the occluders, as on scanned
+  // and MVS meshes; turn it off for meshes of a few large triangles.
+  int smoothing_iterations = 1;
 
   void Check() const;
   Json ToJson() const;

@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
                        "around each vertex normal, written as the vertex scalar 'ao'.");
   std::string input, output;
   bool bake_colors = false;
+  std::string build_quality = "medium";
+  meshloc::render::SceneOptions scene_options;
   meshloc::render::AoOptions options;
   auto& app = cli.app();
   app.add_option("--input", input, "mesh file")->required();
@@ -28,20 +30,28 @@ int main(int argc, char** argv) {
   app.add_option(
          "--offset", options.offset, "ray origin offset along the normal, world units; 0 = 1e-5 x bbox diagonal")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--smooth",
+                 options.smoothing_iterations,
+                 "iterations of 1-ring averaging of the per-vertex estimate (0 = off; see docs/RENDER.md)")
+      ->check(CLI::Range(0, 100));
   app.add_option("--seed", options.random_seed, "random seed (the result does not depend on --threads)");
   app.add_option("--threads", options.num_threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  app.add_option("--build_quality", build_quality, "BVH build quality: low, medium or high");
+  app.add_flag("--compact", scene_options.compact, "compact BVH (about half the memory, slightly slower)");
   app.add_flag("--bake_colors", bake_colors, "also write the AO as gray vertex colors (replacing any colors)");
   cli.MarkInputs({"input"});
   if (auto exit_code = cli.Parse(argc, argv)) return *exit_code;
   return meshloc::RunTool(cli, [&] {
     meshloc::mesh::Mesh mesh = meshloc::mesh::ReadMesh(input);
     meshloc::render::PadPositionsForSharing(&mesh);
-    meshloc::render::SceneOptions scene_options;
+    scene_options.build_quality = meshloc::render::BuildQualityFromString(build_quality);
     scene_options.num_threads = options.num_threads;
     meshloc::render::AoReport report;
     std::vector<float> ao;
+    meshloc::Json scene_report;
     {
       meshloc::render::Scene scene(mesh, scene_options, input);
+      scene_report = scene.ReportJson();
       meshloc::ProgressReporter bar(mesh.NumVertices(), "ml-ao vertices", cli.quiet());
       ao = meshloc::render::BakeAmbientOcclusion(scene, options, &report, bar.Callback());
     }
@@ -56,6 +66,7 @@ int main(int argc, char** argv) {
     meshloc::mesh::WriteMesh(mesh, output);
     meshloc::Json sidecar = cli.EffectiveOptions();
     sidecar["report"] = report.ToJson();
+    sidecar["scene"] = scene_report;
     meshloc::WriteJsonFile(sidecar, output + ".options.json");
     spdlog::info("{} vertices, {} rays in {:.2f} s ({:.3g} rays/s)",
                  report.num_vertices,

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
+#include <utility>
 
 #include "tests/librender/test_scenes.h"
 
@@ -56,6 +58,9 @@ TEST(BakeAmbientOcclusion, InsideBoxCornerMatchesAnalyticValue) {
     AoOptions options;
     options.num_rays = rays;
     options.offset = 1e-4;
+    // Six 1000-long triangles do not resolve the AO (the corner's neighbours
+    // are the walls' far corners), the case the smoothing option excludes.
+    options.smoothing_iterations = 0;
     const std::vector<float> ao = BakeAmbientOcclusion(scene, options);
     EXPECT_NEAR(ao[0], expected, Bound(expected, rays)) << rays << " rays";
   }
@@ -121,6 +126,58 @@ TEST(BakeAmbientOcclusion, ThinWallAndBoundaryVerticesDoNotSelfOcclude) {
   for (size_t i = 0; i < ao.size(); ++i) EXPECT_EQ(ao[i], 1.0f) << "vertex " << i;
 }
 
+// Smoothing on a fine floor under a ceiling at h = 0.1 with max_distance
+// 0.2, where the true AO is the same at every floor vertex: with the normal
+// straight up it is (h/d)^2 = 0.25, and smoothing must stay within the Monte
+// Carlo bound of it; with the normals tilted by 40 degrees the rays' azimuth
+// matters too (no closed form, but still one value for all vertices), and
+// smoothing must keep the mean (no bias) while shrinking the spread of the
+// per-vertex estimates around it (the point of the option).
+TEST(BakeAmbientOcclusion, SmoothingKeepsTheMeanAndShrinksTheNoise) {
+  const int kRays = 16;
+  for (const float tilt_deg : {0.0f, 40.0f}) {
+    SCOPED_TRACE(tilt_deg);
+    mesh::Mesh m = MakeGrid(-1, 1, -1, 1, 0.0f, 40);
+    const size_t floor_vertices = m.positions.size();
+    const float tilt = tilt_deg * std::numbers::pi_v<float> / 180.0f;
+    m.normals.assign(floor_vertices, {0, std::sin(tilt), std::cos(tilt)});
+    mesh::Mesh ceiling = MakeGrid(-1000, 1000, -1000, 1000, 0.1f);
+    ceiling.normals.assign(ceiling.positions.size(), {0, 0, 1});
+    test_scenes::Append(ceiling, &m);
+    Scene scene(m);
+    AoOptions options;
+    options.num_rays = kRays;
+    options.offset = 1e-5;
+    options.max_distance = 0.2;
+    // Mean and RMS deviation from the mean over the floor vertices.
+    auto stats = [&](const std::vector<float>& ao) {
+      double mean = 0, var = 0;
+      for (size_t i = 0; i < floor_vertices; ++i) mean += ao[i];
+      mean /= floor_vertices;
+      for (size_t i = 0; i < floor_vertices; ++i) var += (ao[i] - mean) * (ao[i] - mean);
+      return std::pair(mean, std::sqrt(var / floor_vertices));
+    };
+    options.smoothing_iterations = 0;
+    const auto [raw_mean, raw_spread] = stats(BakeAmbientOcclusion(scene, options));
+    options.smoothing_iterations = 2;
+    const std::vector<float> smoothed = BakeAmbientOcclusion(scene, options);
+    const auto [mean, spread] = stats(smoothed);
+    // The mean of 1681 estimates, each with sigma <= 0.5 / 4: its own sigma
+    // is below 0.004 (less for correlated neighbours), the smoothing weights
+    // move it by far less.
+    EXPECT_NEAR(mean, raw_mean, 0.01);
+    if (tilt_deg == 0.0f) {
+      for (size_t i = 0; i < floor_vertices; ++i) EXPECT_NEAR(smoothed[i], 0.25, Bound(0.25, kRays)) << i;
+      EXPECT_NEAR(mean, 0.25, 0.01);
+    } else {
+      // Averaging ~7 independent estimates divides the spread by ~2.6 (two
+      // iterations: more); at least 2 is asserted.
+      EXPECT_GT(raw_spread, 0.02);
+      EXPECT_LT(spread, 0.5 * raw_spread);
+    }
+  }
+}
+
 TEST(BakeAmbientOcclusion, DeterministicForASeedWhateverTheThreadCount) {
   mesh::Mesh m = test_scenes::MakeSphere({0, 0, 0}, 1.0f, 30, 60);
   test_scenes::Append(MakeGrid(-3, 3, -3, 3, -1.2f, 10), &m);
@@ -159,6 +216,10 @@ TEST(BakeAmbientOcclusion, IsolatedVertexGetsOneAndBadOptionsThrow) {
   bad.max_distance = -1;
   EXPECT_THAT([&] { BakeAmbientOcclusion(scene, bad); },
               ::testing::ThrowsMessage<Error>(::testing::HasSubstr("max_distance")));
+  bad = {};
+  bad.smoothing_iterations = -1;
+  EXPECT_THAT([&] { BakeAmbientOcclusion(scene, bad); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("smoothing_iterations")));
 }
 
 }  // namespace
