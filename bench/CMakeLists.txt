@@ -39,6 +39,11 @@ meshloc_set_warnings(simplify_bench)
 # GCC 12 flags an Eigen copy inlined from CGAL 5.5's Garland-Heckbert policies.
 target_compile_options(simplify_bench PRIVATE -Wno-maybe-uninitialized)
 
+# texture_bench: ml-texture's held-out PSNR against vertex colors and the ground truth.
+add_executable(texture_bench texture_bench.cc)
+target_link_libraries(texture_bench PRIVATE meshloc::render)
+meshloc_set_warnings(texture_bench)
+
 # matching_bench: MatchFeatures against cv::BFMatcher knnMatch + ratio + mutual.
 add_executable(matching_bench matching_bench.cc)
 target_link_libraries(matching_bench PRIVATE meshloc::loc meshloc_opencv_features2d)
@@ -49,6 +54,7 @@ meshloc_set_warnings(matching_bench)
 add_executable(localize_bench localize_bench.cc)
 target_link_libraries(localize_bench PRIVATE meshloc::loc meshloc_opencv_features2d)
 meshloc_set_warnings(localize_bench)
+
 # poisson_bench: ml-poisson native vs colmap poisson_mesher (runs the tools).
 add_executable(poisson_bench poisson_bench.cc)
 target_link_libraries(poisson_bench PRIVATE meshloc::mesh)

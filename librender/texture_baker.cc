@@ -57,6 +57,10 @@ Json TextureReport::ToJson() const {
               {"atlas_sizes", sizes},
               {"rect_fill_ratio", rect_fill_ratio},
               {"face_fill_ratio", face_fill_ratio},
+              {"total_area", total_area},
+              {"untextured_area", untextured_area},
+              {"untextured_area_fraction", untextured_area_fraction},
+              {"seen_untextured_area_fraction", seen_untextured_area_fraction},
               {"atlas_seconds", atlas_seconds},
               {"seconds", seconds}};
 }
@@ -107,24 +111,44 @@ TexturedMesh BakeTexture(const mesh::Mesh& mesh,
   ViewSelectionOptions selection = options.view_selection;
   selection.num_threads = options.num_threads;
   const uint64_t total_steps = 2 * views.size();
+  TexturedMesh out;
+  // Faces seen only in part are split first, so that their pieces can be
+  // textured; the rest of the bake works on the refined mesh.
+  RefinedMesh refined = RefineForViews(mesh, views, selection, &r.view_selection, source);
+  const mesh::Mesh& m = refined.mesh;
+  r.num_faces = m.NumFaces();
   std::vector<std::vector<ViewCandidate>> candidates;
   {
     SceneOptions scene_options;
     scene_options.num_threads = options.num_threads;
-    const Scene scene(mesh, scene_options, source);
+    const Scene scene(m, scene_options, source);
     candidates = ComputeViewCandidates(scene, views, selection, &r.view_selection, [&](uint64_t done, uint64_t) {
       if (progress) progress(done, total_steps);
     });
   }
-  if (selection.outlier_rejection) RejectOutlierViews(mesh.NumFaces(), selection, &candidates, &r.view_selection);
-  const std::vector<FaceEdge> edges = InteriorEdges(mesh);
-  TexturedMesh out;
-  out.labels = SelectViews(mesh, edges, candidates, selection, &r.view_selection);
+  if (selection.outlier_rejection) RejectOutlierViews(m.NumFaces(), selection, &candidates, &r.view_selection);
+  const std::vector<FaceEdge> edges = InteriorEdges(m);
+  out.labels = SelectViews(m, edges, candidates, selection, &r.view_selection);
   candidates.clear();
   candidates.shrink_to_fit();
+  double total_area = 0.0;
+  for (uint32_t f = 0; f < m.NumFaces(); ++f) {
+    const mesh::Face& face = m.faces[f];
+    const double area =
+        0.5 * (m.positions[face[1]] - m.positions[face[0]]).cross(m.positions[face[2]] - m.positions[face[0]]).norm();
+    total_area += area;
+    if (out.labels[f] < 0) r.untextured_area += area;
+  }
+  r.total_area = total_area;
+  r.untextured_area_fraction = total_area > 0 ? r.untextured_area / total_area : 0.0;
+  // Faces no photo sees at all cannot be textured by any method; the ones
+  // some photo sees but left untextured are what the bake missed.
+  const double seen_untextured = r.untextured_area - (total_area - r.view_selection.seen_area);
+  r.seen_untextured_area_fraction =
+      r.view_selection.seen_area > 0 ? std::max(0.0, seen_untextured) / r.view_selection.seen_area : 0.0;
 
   const auto atlas_start = std::chrono::steady_clock::now();
-  const AtlasLayout layout = BuildAtlasLayout(mesh, edges, out.labels, views, options.atlas);
+  const AtlasLayout layout = BuildAtlasLayout(m, edges, out.labels, views, options.atlas);
   out.atlases = AllocateAtlases(layout);
   std::vector<int32_t> used;
   for (const Chart& chart : layout.charts) {
@@ -155,17 +179,18 @@ TexturedMesh BakeTexture(const mesh::Mesh& mesh,
     });
   });
   if (progress) progress(total_steps, total_steps);
-  FillUntexturedPatches(mesh, layout, &out.atlases);
+  FillUntexturedPatches(m, layout, &out.atlases);
   if (options.seam_leveling) {
-    LevelSeams(mesh, edges, layout, options.leveling, &out.atlases, &r.leveling);
+    LevelSeams(m, edges, layout, options.leveling, &out.atlases, &r.leveling);
   } else {
-    r.leveling.mean_jump_before = r.leveling.mean_jump_after = MeanSeamJump(mesh, edges, layout, out.atlases);
+    r.leveling.mean_jump_before = r.leveling.mean_jump_after = MeanSeamJump(m, edges, layout, out.atlases);
   }
 
-  out.mesh = mesh;
-  out.mesh.wedge_uvs.resize(3 * mesh.NumFaces());
-  out.mesh.face_texture.resize(mesh.NumFaces());
-  for (uint32_t f = 0; f < mesh.NumFaces(); ++f) {
+  out.mesh = std::move(refined.mesh);
+  out.source_face = std::move(refined.source_face);
+  out.mesh.wedge_uvs.resize(3 * out.mesh.NumFaces());
+  out.mesh.face_texture.resize(out.mesh.NumFaces());
+  for (uint32_t f = 0; f < out.mesh.NumFaces(); ++f) {
     const PackedRect& rect = layout.charts[layout.face_chart[f]].rect;
     const auto [w, h] = layout.packing.atlas_sizes[rect.atlas];
     out.mesh.face_texture[f] = rect.atlas;

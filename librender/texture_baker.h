@@ -40,7 +40,7 @@ struct TextureOptions {
 struct TextureReport {
   ViewSelectionReport view_selection;
   SeamLevelingReport leveling;
-  uint64_t num_faces = 0;
+  uint64_t num_faces = 0;  // of the refined mesh (view_selection.input_faces before)
   uint64_t num_views = 0;
   uint64_t views_used = 0;
   uint64_t num_photo_charts = 0;
@@ -48,19 +48,28 @@ struct TextureReport {
   std::vector<std::pair<int, int>> atlas_sizes;
   double rect_fill_ratio = 0.0;  // packed rectangles / atlas area
   double face_fill_ratio = 0.0;  // face triangles / atlas area
-  double atlas_seconds = 0.0;    // layout, packing and filling
-  double seconds = 0.0;          // the whole bake
+  // Surface area (mesh units^2) of all faces and of the faces left with
+  // their vertex colors; the fraction of the area some photo sees (whole or
+  // in part, view_selection.seen_area) that is left untextured.
+  double total_area = 0.0;
+  double untextured_area = 0.0;
+  double untextured_area_fraction = 0.0;
+  double seen_untextured_area_fraction = 0.0;
+  double atlas_seconds = 0.0;  // layout, packing and filling
+  double seconds = 0.0;        // the whole bake
 
   Json ToJson() const;
 };
 
 struct TexturedMesh {
-  // The input mesh with wedge UVs and one texture per face (every face: the
-  // untextured ones point at their vertex-colored patch); texture paths are
-  // set by WriteTexturedMesh.
+  // The input mesh, refined where photos see faces only in part
+  // (RefineForViews), with wedge UVs and one texture per face (every face:
+  // the untextured ones point at their vertex-colored patch); texture paths
+  // are set by WriteTexturedMesh.
   mesh::Mesh mesh;
+  std::vector<uint32_t> source_face;   // per face: the input face it is part of
   std::vector<mesh::ImageU8> atlases;  // RGB
-  std::vector<int32_t> labels;         // per face: photo index or -1
+  std::vector<int32_t> labels;         // per face of `mesh`: photo index or -1
 };
 
 // The photos of a COLMAP model, ascending image id, with paths under

@@ -1,5 +1,6 @@
 #include "librender/view_selection.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -10,6 +11,9 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <numeric>
+#include <optional>
+#include <unordered_map>
 
 #include "libmesh/error.h"
 #include "libmesh/image_io.h"
@@ -89,6 +93,131 @@ struct ViewStats {
   uint64_t rays = 0;
 };
 
+// A photo's pose and camera, prepared for projecting many faces.
+struct ViewGeometry {
+  explicit ViewGeometry(const TextureView& view)
+      : camera(view.camera),
+        rotation(view.cam_from_world.rotation.toRotationMatrix()),
+        translation(view.cam_from_world.translation),
+        center(CameraCenter(view.cam_from_world).cast<float>()),
+        width(static_cast<double>(view.camera.width)),
+        height(static_cast<double>(view.camera.height)) {}
+
+  std::optional<Eigen::Vector2d> Project(const Vec3f& x) const {
+    return camera.ProjectPoint(rotation * x.cast<double>() + translation);
+  }
+
+  const Camera& camera;
+  Eigen::Matrix3d rotation;
+  Eigen::Vector3d translation;
+  Vec3f center;
+  double width;
+  double height;
+};
+
+// True when `point` on a face of normal `n` is seen within the angle limit:
+// in front of the face, cos(angle to the camera centre) >= cos_max.
+bool Facing(const Vec3f& n, const Vec3f& point, const Vec3f& center, double cos_max) {
+  const Vec3f to_camera = center - point;
+  const float dist = to_camera.norm();
+  return dist > 0.0f && n.dot(to_camera) >= cos_max * dist;
+}
+
+// The geometric part of the candidate test (file comment): facing the
+// camera within the angle, all corners projected inside the image (at least
+// border_px from its border, returned in px), not degenerate in the image,
+// and unoccluded at the four sample points.
+bool SeesWhole(const Scene& scene,
+               const ViewGeometry& view,
+               uint32_t f,
+               const ViewSelectionOptions& options,
+               Eigen::Vector2d px[3],
+               ViewStats* stats) {
+  const mesh::Mesh& m = scene.mesh();
+  const mesh::Face& face = m.faces[f];
+  const Vec3f n = scene.FaceNormal(f);
+  if (n.squaredNorm() < 0.5f) return false;
+  const Vec3f& p0 = m.positions[face[0]];
+  const Vec3f& p1 = m.positions[face[1]];
+  const Vec3f& p2 = m.positions[face[2]];
+  const Vec3f centroid = (p0 + p1 + p2) / 3.0f;
+  const double cos_max = std::cos(options.max_view_angle_deg * std::numbers::pi / 180.0);
+  if (!Facing(n, centroid, view.center, cos_max)) return false;
+  const double border = options.border_px;
+  for (int k = 0; k < 3; ++k) {
+    const auto p = view.Project(m.positions[face[k]]);
+    if (!p.has_value() || p->x() < border || p->y() < border || p->x() > view.width - border ||
+        p->y() > view.height - border) {
+      return false;
+    }
+    px[k] = *p;
+  }
+  const double area2 = (px[1] - px[0]).x() * (px[2] - px[0]).y() - (px[1] - px[0]).y() * (px[2] - px[0]).x();
+  if (std::abs(area2) < 1e-12) return false;
+  // Occlusion: centroid and the corners moved 10 % towards it.
+  bool visible = Unoccluded(scene.rtc_scene(), view.center, centroid);
+  stats->rays += 1;
+  for (int k = 0; k < 3 && visible; ++k) {
+    visible =
+        Unoccluded(scene.rtc_scene(), view.center, m.positions[face[k]] + 0.1f * (centroid - m.positions[face[k]]));
+    stats->rays += 1;
+  }
+  if (!visible) ++stats->occluded;
+  return visible;
+}
+
+// How a face is seen by one photo when not whole: -1 when none of its ten
+// sample points is seen (file comment), else its longest projected edge in
+// pixels (infinite when a corner does not project, e.g. behind the camera).
+double SeenInPart(const Scene& scene, const ViewGeometry& view, uint32_t f, double cos_max, ViewStats* stats) {
+  const mesh::Mesh& m = scene.mesh();
+  const mesh::Face& face = m.faces[f];
+  const Vec3f n = scene.FaceNormal(f);
+  if (n.squaredNorm() < 0.5f) return -1.0;
+  const Vec3f corner[3] = {m.positions[face[0]], m.positions[face[1]], m.positions[face[2]]};
+  const Vec3f centroid = (corner[0] + corner[1] + corner[2]) / 3.0f;
+  // Cheap rejections first: facing away at every corner (a plane: then at
+  // every point), or a projection entirely beside the image.
+  bool any_facing = false;
+  for (const Vec3f& c : corner) any_facing = any_facing || Facing(n, c, view.center, cos_max);
+  if (!any_facing) return -1.0;
+  double size = 0.0;
+  Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector2d hi = -lo;
+  Eigen::Vector2d px[3];
+  bool all_projected = true;
+  for (int k = 0; k < 3; ++k) {
+    const auto p = view.Project(corner[k]);
+    if (!p.has_value()) {
+      all_projected = false;
+      break;
+    }
+    px[k] = *p;
+    lo = lo.cwiseMin(*p);
+    hi = hi.cwiseMax(*p);
+  }
+  if (all_projected) {
+    if (hi.x() < 0 || hi.y() < 0 || lo.x() > view.width || lo.y() > view.height) return -1.0;
+    for (int k = 0; k < 3; ++k) size = std::max(size, (px[(k + 1) % 3] - px[k]).norm());
+  } else {
+    size = std::numeric_limits<double>::infinity();
+  }
+  for (int i = 0; i <= 3; ++i) {
+    for (int j = 0; i + j <= 3; ++j) {
+      const float b1 = i / 3.0f;
+      const float b2 = j / 3.0f;
+      Vec3f point = (1.0f - b1 - b2) * corner[0] + b1 * corner[1] + b2 * corner[2];
+      point += 0.05f * (centroid - point);
+      if (!Facing(n, point, view.center, cos_max)) continue;
+      const auto p = view.Project(point);
+      if (!p.has_value() || p->x() < 0 || p->y() < 0 || p->x() > view.width || p->y() > view.height) continue;
+      stats->rays += 1;
+      if (Unoccluded(scene.rtc_scene(), view.center, point)) return size;
+    }
+  }
+  return -1.0;
+}
+
 std::vector<ViewCandidate> CandidatesOfView(const Scene& scene,
                                             const TextureView& view,
                                             const ViewSelectionOptions& options,
@@ -101,47 +230,14 @@ std::vector<ViewCandidate> CandidatesOfView(const Scene& scene,
                   std::to_string(camera.width) + "x" + std::to_string(camera.height));
   const std::vector<float> grad = GradientMagnitude(image);
   const mesh::Mesh& m = scene.mesh();
-  const Eigen::Matrix3d rotation = view.cam_from_world.rotation.toRotationMatrix();
-  const Eigen::Vector3d& translation = view.cam_from_world.translation;
-  const Vec3f center = CameraCenter(view.cam_from_world).cast<float>();
-  const double cos_max = std::cos(options.max_view_angle_deg * std::numbers::pi / 180.0);
-  const double border = options.border_px;
+  const ViewGeometry geometry(view);
   const int w = image.width;
   const int h = image.height;
   std::vector<ViewCandidate> out;
   for (uint32_t f = 0; f < m.NumFaces(); ++f) {
-    const mesh::Face& face = m.faces[f];
-    const Vec3f n = scene.FaceNormal(f);
-    if (n.squaredNorm() < 0.5f) continue;
-    const Vec3f& p0 = m.positions[face[0]];
-    const Vec3f& p1 = m.positions[face[1]];
-    const Vec3f& p2 = m.positions[face[2]];
-    const Vec3f centroid = (p0 + p1 + p2) / 3.0f;
-    const Vec3f to_camera = center - centroid;
-    const float dist = to_camera.norm();
-    if (!(dist > 0.0f) || n.dot(to_camera) < cos_max * dist) continue;
     Eigen::Vector2d px[3];
-    bool inside = true;
-    for (int k = 0; k < 3 && inside; ++k) {
-      const Eigen::Vector3d x_cam = rotation * m.positions[face[k]].cast<double>() + translation;
-      const auto p = camera.ProjectPoint(x_cam);
-      inside = p.has_value() && p->x() >= border && p->y() >= border && p->x() <= w - border && p->y() <= h - border;
-      if (inside) px[k] = *p;
-    }
-    if (!inside) continue;
+    if (!SeesWhole(scene, geometry, f, options, px, stats)) continue;
     const double area2 = (px[1] - px[0]).x() * (px[2] - px[0]).y() - (px[1] - px[0]).y() * (px[2] - px[0]).x();
-    if (std::abs(area2) < 1e-12) continue;
-    // Occlusion: centroid and the corners moved 10 % towards it.
-    bool visible = Unoccluded(scene.rtc_scene(), center, centroid);
-    stats->rays += 1;
-    for (int k = 0; k < 3 && visible; ++k) {
-      visible = Unoccluded(scene.rtc_scene(), center, m.positions[face[k]] + 0.1f * (centroid - m.positions[face[k]]));
-      stats->rays += 1;
-    }
-    if (!visible) {
-      ++stats->occluded;
-      continue;
-    }
     // Pixel centres inside the projected triangle (edge functions with the
     // triangle's orientation).
     const double sign = area2 > 0 ? 1.0 : -1.0;
@@ -433,6 +529,8 @@ void ViewSelectionOptions::Check() const {
   ThrowUnless(std::isfinite(smoothness_weight) && smoothness_weight >= 0 && smoothness_weight <= 1e3,
               {"", -1, "smoothness_weight"},
               "must be in [0, 1000]");
+  ThrowUnless(max_split_levels >= 0 && max_split_levels <= 16, {"", -1, "max_split_levels"}, "must be in [0, 16]");
+  ThrowUnless(std::isfinite(min_split_px) && min_split_px > 0, {"", -1, "min_split_px"}, "must be > 0");
   ThrowUnless(max_cycles >= 1, {"", -1, "max_cycles"}, "must be >= 1");
   ThrowUnless(std::isfinite(outlier_threshold) && outlier_threshold > 0, {"", -1, "outlier_threshold"}, "must be > 0");
   ThrowUnless(num_threads >= 0, {"", -1, "num_threads"}, "must be >= 0 (0 = all cores)");
@@ -442,6 +540,8 @@ Json ViewSelectionOptions::ToJson() const {
   return Json{{"max_view_angle_deg", max_view_angle_deg},
               {"gradient_floor", gradient_floor},
               {"border_px", border_px},
+              {"max_split_levels", max_split_levels},
+              {"min_split_px", min_split_px},
               {"smoothness_weight", smoothness_weight},
               {"max_cycles", max_cycles},
               {"outlier_rejection", outlier_rejection},
@@ -449,7 +549,15 @@ Json ViewSelectionOptions::ToJson() const {
 }
 
 Json ViewSelectionReport::ToJson() const {
-  return Json{{"num_views", num_views},
+  return Json{{"input_faces", input_faces},
+              {"split_levels", split_levels},
+              {"refined_faces", refined_faces},
+              {"seen_faces", seen_faces},
+              {"seen_whole_faces", seen_whole_faces},
+              {"seen_area", seen_area},
+              {"seen_whole_area", seen_whole_area},
+              {"refine_seconds", refine_seconds},
+              {"num_views", num_views},
               {"num_faces", num_faces},
               {"num_candidates", num_candidates},
               {"occluded_candidates", occluded_candidates},
@@ -608,6 +716,195 @@ std::vector<int32_t> SelectViews(const mesh::Mesh& mesh,
     report->optimize_seconds = SecondsSince(start);
   }
   return labels;
+}
+
+namespace {
+
+enum class Sight : uint8_t {
+  kUnseen,       // no photo sees any of its sample points
+  kWhole,        // a photo sees it whole (a candidate geometrically)
+  kPartSmall,    // seen only in part, too small to split further
+  kPartToSplit,  // seen only in part, large enough to split
+};
+
+// How the photos see face f (see Sight); `size` of a partial view is the
+// face's longest projected edge there.
+Sight ClassifyFace(const Scene& scene,
+                   const std::vector<ViewGeometry>& views,
+                   uint32_t f,
+                   const ViewSelectionOptions& options,
+                   ViewStats* stats) {
+  const double cos_max = std::cos(options.max_view_angle_deg * std::numbers::pi / 180.0);
+  Sight sight = Sight::kUnseen;
+  for (const ViewGeometry& view : views) {
+    Eigen::Vector2d px[3];
+    if (SeesWhole(scene, view, f, options, px, stats)) return Sight::kWhole;
+    if (sight == Sight::kPartToSplit) continue;  // still looking for a whole view
+    const double size = SeenInPart(scene, view, f, cos_max, stats);
+    if (size >= options.min_split_px) {
+      sight = Sight::kPartToSplit;
+    } else if (size >= 0.0) {
+      sight = Sight::kPartSmall;
+    }
+  }
+  return sight;
+}
+
+uint64_t EdgeKey(uint32_t a, uint32_t b) {
+  return (uint64_t{std::min(a, b)} << 32) | std::max(a, b);
+}
+
+// New vertex at the midpoint of (a, b), every vertex attribute interpolated.
+uint32_t AddMidpoint(mesh::Mesh* m, uint32_t a, uint32_t b) {
+  const uint32_t v = static_cast<uint32_t>(m->positions.size());
+  m->positions.push_back(0.5f * (m->positions[a] + m->positions[b]));
+  if (!m->normals.empty()) {
+    const Vec3f n = m->normals[a] + m->normals[b];
+    m->normals.push_back(n.squaredNorm() > 0 ? Vec3f(n.normalized()) : m->normals[a]);
+  }
+  if (!m->colors.empty()) {
+    mesh::Rgb8 c;
+    for (int k = 0; k < 3; ++k) c[k] = static_cast<uint8_t>((int(m->colors[a][k]) + m->colors[b][k] + 1) / 2);
+    m->colors.push_back(c);
+  }
+  for (mesh::NamedScalar& s : m->vertex_scalars) s.values.push_back(0.5f * (s.values[a] + s.values[b]));
+  return v;
+}
+
+// One round of conforming midpoint splits: every edge of a marked face is
+// split; each face is re-triangulated by the edges of it that are split.
+// Returns the faces that changed (the pieces, old indices and appended).
+std::vector<uint32_t> SplitFaces(const std::vector<uint8_t>& marked, RefinedMesh* r) {
+  mesh::Mesh& m = r->mesh;
+  std::unordered_map<uint64_t, uint32_t> midpoint;
+  const uint32_t nf = static_cast<uint32_t>(m.NumFaces());
+  for (uint32_t f = 0; f < nf; ++f) {
+    if (!marked[f]) continue;
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = m.faces[f][k];
+      const uint32_t b = m.faces[f][(k + 1) % 3];
+      const auto [it, inserted] = midpoint.try_emplace(EdgeKey(a, b), 0u);
+      if (inserted) it->second = AddMidpoint(&m, a, b);
+    }
+  }
+  std::vector<uint32_t> changed;
+  auto emit = [&](uint32_t parent, bool first, uint32_t a, uint32_t b, uint32_t c) {
+    if (first) {
+      m.faces[parent] = {a, b, c};
+      changed.push_back(parent);
+      return;
+    }
+    changed.push_back(static_cast<uint32_t>(m.faces.size()));
+    m.faces.push_back({a, b, c});
+    r->source_face.push_back(r->source_face[parent]);
+    for (mesh::NamedScalar& s : m.face_scalars) s.values.push_back(s.values[parent]);
+  };
+  for (uint32_t f = 0; f < nf; ++f) {
+    const mesh::Face face = m.faces[f];
+    int64_t mid[3];
+    int count = 0;
+    for (int k = 0; k < 3; ++k) {
+      const auto it = midpoint.find(EdgeKey(face[k], face[(k + 1) % 3]));
+      mid[k] = it == midpoint.end() ? int64_t{-1} : int64_t{it->second};
+      count += mid[k] >= 0;
+    }
+    if (count == 0) continue;
+    // Corner i, the midpoint of edge (i, i+1), both counter-clockwise.
+    auto c = [&](int i) { return face[i % 3]; };
+    auto e = [&](int i) { return static_cast<uint32_t>(mid[i % 3]); };
+    if (count == 3) {
+      emit(f, true, c(0), e(0), e(2));
+      emit(f, false, e(0), c(1), e(1));
+      emit(f, false, e(2), e(1), c(2));
+      emit(f, false, e(0), e(1), e(2));
+    } else if (count == 1) {
+      const int k = mid[0] >= 0 ? 0 : (mid[1] >= 0 ? 1 : 2);
+      emit(f, true, c(k), e(k), c(k + 2));
+      emit(f, false, e(k), c(k + 1), c(k + 2));
+    } else {
+      const int u = mid[0] < 0 ? 0 : (mid[1] < 0 ? 1 : 2);  // the edge not split
+      const int k = u + 1;                                  // edges k and k+1 are split
+      emit(f, true, e(k), c(k + 1), e(k + 1));
+      emit(f, false, c(k), e(k), e(k + 1));
+      emit(f, false, c(k), e(k + 1), c(k + 2));
+    }
+  }
+  return changed;
+}
+
+}  // namespace
+
+RefinedMesh RefineForViews(const mesh::Mesh& mesh,
+                           const std::vector<TextureView>& views,
+                           const ViewSelectionOptions& options,
+                           ViewSelectionReport* report,
+                           const std::string& source) {
+  options.Check();
+  const auto start = std::chrono::steady_clock::now();
+  for (const TextureView& view : views) view.camera.Check(view.name);
+  std::vector<ViewGeometry> geometry;
+  geometry.reserve(views.size());
+  for (const TextureView& view : views) geometry.emplace_back(view);
+  RefinedMesh r;
+  r.mesh = mesh;
+  r.mesh.wedge_uvs.clear();
+  r.mesh.face_texture.clear();
+  r.mesh.textures.clear();
+  r.source_face.resize(mesh.NumFaces());
+  std::iota(r.source_face.begin(), r.source_face.end(), 0u);
+  std::vector<Sight> sight(mesh.NumFaces(), Sight::kUnseen);
+  std::vector<uint32_t> dirty(mesh.NumFaces());
+  std::iota(dirty.begin(), dirty.end(), 0u);
+  SceneOptions scene_options;
+  scene_options.num_threads = options.num_threads;
+  tbb::task_arena arena(options.num_threads > 0 ? options.num_threads : tbb::task_arena::automatic);
+  uint64_t levels = 0;
+  for (int level = 0;; ++level) {
+    sight.resize(r.mesh.NumFaces(), Sight::kUnseen);
+    {
+      const Scene scene(r.mesh, scene_options, source);
+      arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, dirty.size(), 64),
+                          [&](const tbb::blocked_range<size_t>& range) {
+                            ViewStats stats;
+                            for (size_t i = range.begin(); i < range.end(); ++i) {
+                              sight[dirty[i]] = ClassifyFace(scene, geometry, dirty[i], options, &stats);
+                            }
+                          });
+      });
+    }
+    if (level >= options.max_split_levels) break;
+    std::vector<uint8_t> marked(r.mesh.NumFaces(), 0);
+    bool any = false;
+    for (uint32_t f : dirty) {
+      if (sight[f] == Sight::kPartToSplit) marked[f] = any = true;
+    }
+    if (!any) break;
+    dirty = SplitFaces(marked, &r);
+    std::sort(dirty.begin(), dirty.end());
+    ++levels;
+  }
+  if (report != nullptr) {
+    report->input_faces = mesh.NumFaces();
+    report->split_levels = levels;
+    report->refined_faces = r.mesh.NumFaces();
+    report->seen_faces = report->seen_whole_faces = 0;
+    report->seen_area = report->seen_whole_area = 0.0;
+    for (uint32_t f = 0; f < r.mesh.NumFaces(); ++f) {
+      if (sight[f] == Sight::kUnseen) continue;
+      const mesh::Face& face = r.mesh.faces[f];
+      const Vec3f& p0 = r.mesh.positions[face[0]];
+      const double area = 0.5 * (r.mesh.positions[face[1]] - p0).cross(r.mesh.positions[face[2]] - p0).norm();
+      ++report->seen_faces;
+      report->seen_area += area;
+      if (sight[f] == Sight::kWhole) {
+        ++report->seen_whole_faces;
+        report->seen_whole_area += area;
+      }
+    }
+    report->refine_seconds = SecondsSince(start);
+  }
+  return r;
 }
 
 }  // namespace meshloc::render

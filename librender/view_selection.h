@@ -3,6 +3,17 @@
 // reconstructions", ECCV 2014, Sec. 4).
 //
 // Two steps:
+//  0. RefineForViews splits the faces that no photo sees whole but some
+//     photo sees in part (crossing a photo's border, reaching behind its
+//     camera, partly occluded): rounds of conforming midpoint splits (a split
+//     face is cut 1-to-4, its neighbours 1-to-2 or 1-to-3 along the split
+//     edges, so no T-junction appears), each round re-testing only the new
+//     faces, until every piece is seen whole by some photo, or is smaller
+//     than min_split_px in the photos that see part of it, or
+//     max_split_levels rounds are done. "Seen in part" means one of ten
+//     sample points (the barycentric grid of step 1/3, moved 5 % towards the
+//     centroid) lies inside the image, in front of the camera, within
+//     max_view_angle_deg and unoccluded.
 //  1. ComputeViewCandidates streams the photos (one decoded image per worker
 //     thread at a time) and lists, per photo, the faces it sees with a
 //     quality: a face is a candidate of a photo only when it is in front of
@@ -75,8 +86,20 @@ inline constexpr float kUntexturedCost = 2.0f;
 
 struct ViewSelectionOptions {
   // Faces seen more obliquely than this (normal vs. direction to the camera
-  // centre) are not candidates, degrees in (0, 90).
+  // centre) are not candidates, degrees in (0, 90). Within it obliqueness is
+  // a cost through the data term (the projected area shrinks with the
+  // cosine). Measured on the tiny synthetic dataset (docs/TEXTURE.md): 85
+  // textures 14 % more of the area but loses 0.7 dB of held-out PSNR, as
+  // grazing views magnify the compact mesh's geometric error into texture
+  // shifts; hence 75.
   double max_view_angle_deg = 75.0;
+  // Rounds of splitting faces seen only in part (RefineForViews), >= 0; 0
+  // leaves the mesh as it is.
+  int max_split_levels = 6;
+  // A face seen only in part is split while its longest projected edge, in a
+  // photo that sees part of it, is at least this long, pixels > 0 (pieces
+  // smaller than this along a photo's border stay with the vertex colors).
+  double min_split_px = 4.0;
   // Added to the mean gradient magnitude, gray levels (0..255) per pixel, >= 0.
   double gradient_floor = 1.0;
   // A face's projected corners must lie at least this far inside the image,
@@ -109,6 +132,15 @@ struct ViewCandidate {
 };
 
 struct ViewSelectionReport {
+  // RefineForViews.
+  uint64_t input_faces = 0;
+  uint64_t split_levels = 0;      // rounds that split something
+  uint64_t refined_faces = 0;     // faces after refinement
+  uint64_t seen_faces = 0;        // faces of the refined mesh some photo sees whole or in part
+  uint64_t seen_whole_faces = 0;  // faces some photo sees whole (can be textured)
+  double seen_area = 0.0;         // area of the seen faces, mesh units^2
+  double seen_whole_area = 0.0;   // area of the faces seen whole
+  double refine_seconds = 0.0;
   uint64_t num_views = 0;
   uint64_t num_faces = 0;
   uint64_t num_candidates = 0;       // (face, view) pairs
@@ -124,6 +156,24 @@ struct ViewSelectionReport {
 
   Json ToJson() const;
 };
+
+// The mesh refined for texturing: faces no photo sees whole but some photo
+// sees in part are split (see the file comment). Vertex attributes (normals,
+// colors, scalars) are interpolated at the new vertices, face scalars copied
+// to the pieces; wedge UVs and textures are dropped (the bake replaces
+// them). An unsplit face keeps its index; a split one's first piece takes
+// its index and the others are appended.
+struct RefinedMesh {
+  mesh::Mesh mesh;
+  std::vector<uint32_t> source_face;  // per face: the input face it is part of
+};
+// Needs only the cameras, not the photos. Throws meshloc::Error naming
+// `source` for a mesh the ray-casting scene cannot be built from.
+RefinedMesh RefineForViews(const mesh::Mesh& mesh,
+                           const std::vector<TextureView>& views,
+                           const ViewSelectionOptions& options,
+                           ViewSelectionReport* report = nullptr,
+                           const std::string& source = "");
 
 // Per photo (index into `views`), its candidates sorted by face. Reads each
 // image once (ReadImageU8); throws meshloc::Error naming the view and the

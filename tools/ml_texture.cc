@@ -32,6 +32,14 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1000.0));
   app.add_option("--max_view_angle_deg", options.view_selection.max_view_angle_deg, "most oblique view used, degrees")
       ->check(CLI::Range(1.0, 89.0));
+  app.add_option("--max_split_levels",
+                 options.view_selection.max_split_levels,
+                 "rounds of splitting faces that photos see only in part (0 = none)")
+      ->check(CLI::Range(0, 16));
+  app.add_option("--min_split_px",
+                 options.view_selection.min_split_px,
+                 "faces seen only in part are split while their longest projected edge is at least this, pixels")
+      ->check(CLI::PositiveNumber);
   app.add_flag("--outlier_rejection",
                options.view_selection.outlier_rejection,
                "drop photo-inconsistent views of a face (moving objects)");

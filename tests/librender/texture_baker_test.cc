@@ -89,11 +89,14 @@ TEST(BakeTexture, HeldOutViewBeatsVertexColorsByAWideMargin) {
 TEST(BakeTexture, FacesNoPhotoSeesGetTheirVertexColors) {
   RingScene s;
   const TexturedMesh textured = BakeTexture(s.coarse, s.Views(), SingleThreaded());
-  // The ground faces under the box are hidden from every camera.
+  // The ground faces under the box are hidden from every camera (faces of
+  // the refined mesh: ground faces partly seen beside the box are split).
+  const mesh::Mesh& m = textured.mesh;
+  ASSERT_EQ(textured.source_face.size(), m.NumFaces());
   int hidden = 0;
-  for (uint32_t f = 0; f < s.coarse.NumFaces(); ++f) {
-    const auto& face = s.coarse.faces[f];
-    const mesh::Vec3f c = (s.coarse.positions[face[0]] + s.coarse.positions[face[1]] + s.coarse.positions[face[2]]) / 3;
+  for (uint32_t f = 0; f < m.NumFaces(); ++f) {
+    const auto& face = m.faces[f];
+    const mesh::Vec3f c = (m.positions[face[0]] + m.positions[face[1]] + m.positions[face[2]]) / 3;
     const bool under_box = std::abs(c.z()) < 1e-6f && std::abs(c.x()) < 0.5f && std::abs(c.y()) < 0.5f;
     if (!under_box) continue;
     ++hidden;
@@ -106,7 +109,7 @@ TEST(BakeTexture, FacesNoPhotoSeesGetTheirVertexColors) {
     Eigen::Vector3f expected = Eigen::Vector3f::Zero();
     for (int k = 0; k < 3; ++k) {
       uv += textured.mesh.wedge_uvs[3 * f + k] / 3.0f;
-      for (int ch = 0; ch < 3; ++ch) expected[ch] += s.coarse.colors[face[k]][ch] / 3.0f;
+      for (int ch = 0; ch < 3; ++ch) expected[ch] += m.colors[face[k]][ch] / 3.0f;
     }
     const Eigen::Vector3f got = SampleBilinear(atlas, {uv.x() * atlas.width, (1.0f - uv.y()) * atlas.height});
     for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(got[ch], expected[ch], 1.0f) << "face " << f;

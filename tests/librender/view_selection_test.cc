@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 
 #include "librender/texture_atlas.h"
@@ -153,6 +154,54 @@ TEST(ViewSelection, ImageOfTheWrongSizeNamesTheImage) {
   const std::string error = testing::ErrorOf([&] { ComputeViewCandidates(scene, views, {}); });
   EXPECT_THAT(error, HasSubstr("1.png"));
   EXPECT_THAT(error, HasSubstr("200x200 but its camera is 100x100"));
+}
+
+// A 4 x 4 m floor (8 faces) of which the camera sees only the middle
+// 3 x 3 m: no face is seen whole before splitting.
+TEST(RefineForViews, SplitsFacesAcrossThePhotoBorderConformingly) {
+  mesh::Mesh floor = test_scenes::MakeGrid(-2, 2, -2, 2, 0.0f, 2);
+  for (mesh::Face& f : floor.faces) std::swap(f[1], f[2]);  // facing -z, the camera
+  TextureView view;
+  view.name = "v";
+  view.camera = test_scenes::MakePinhole(100, 100, 100.0);  // +-1.5 m at 3 m
+  view.cam_from_world = test_scenes::LookingDownZ({0, 0, -3});
+  ViewSelectionOptions options;
+  options.num_threads = 1;
+  options.max_split_levels = 5;
+  ViewSelectionReport report;
+  const RefinedMesh r = RefineForViews(floor, {view}, options, &report);
+  const mesh::Mesh& m = r.mesh;
+  ASSERT_EQ(r.source_face.size(), m.NumFaces());
+  EXPECT_GT(m.NumFaces(), floor.NumFaces());
+  EXPECT_EQ(report.split_levels, 5u);
+  double area = 0.0;
+  std::map<std::pair<uint32_t, uint32_t>, int> edge_uses;
+  for (uint32_t f = 0; f < m.NumFaces(); ++f) {
+    EXPECT_LT(r.source_face[f], floor.NumFaces());
+    const auto& face = m.faces[f];
+    const mesh::Vec3f n =
+        (m.positions[face[1]] - m.positions[face[0]]).cross(m.positions[face[2]] - m.positions[face[0]]);
+    EXPECT_LT(n.z(), 0.0f) << "face " << f << " flipped";
+    area += 0.5 * n.norm();
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = face[k], b = face[(k + 1) % 3];
+      ++edge_uses[{std::min(a, b), std::max(a, b)}];
+    }
+  }
+  EXPECT_NEAR(area, 16.0, 1e-4);
+  // Conforming: an edge used by one face lies on the floor's border (a
+  // T-junction would leave single-use edges inside).
+  for (const auto& [edge, uses] : edge_uses) {
+    EXPECT_LE(uses, 2);
+    if (uses == 1) {
+      const mesh::Vec3f mid = 0.5f * (m.positions[edge.first] + m.positions[edge.second]);
+      EXPECT_NEAR(std::max(std::abs(mid.x()), std::abs(mid.y())), 2.0f, 1e-5f) << "inner edge used once";
+    }
+  }
+  // Before: nothing seen whole; after: pieces cover most of the 9 m^2 seen
+  // (the rest are pieces along the border: legs of 2 m / 2^5 = 6 cm, 2 px).
+  EXPECT_GT(report.seen_whole_area, 0.9 * 9.0);
+  EXPECT_LE(report.seen_whole_area, 9.0 + 1e-3);
 }
 
 TEST(ViewSelectionOptions, CheckNamesTheField) {
