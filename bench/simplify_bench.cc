@@ -36,6 +36,7 @@
 #include "libmesh/mesh_distance.h"
 #include "libmesh/mesh_io.h"
 #include "libmesh/simplify.h"
+#include "tests/libmesh/simplify_test_shapes.h"
 
 namespace {
 
@@ -189,7 +190,6 @@ Run RunOpenMesh(const Mesh& in, int64_t target, int /*threads*/) {
   Run run;
   run.seconds = Seconds(start);
   run.cpu_seconds = CpuSeconds() - cpu;
-  run.cpu_seconds = CpuSeconds() - cpu;
   for (const auto vh : om.vertices()) {
     const auto& p = om.point(vh);
     run.mesh.positions.emplace_back(p[0], p[1], p[2]);
@@ -203,56 +203,10 @@ Run RunOpenMesh(const Mesh& in, int64_t target, int /*threads*/) {
   return run;
 }
 
-// A bumpy, noisy sphere: an icosphere subdivided `levels` times with radial
-// waves and a little deterministic noise (the synthetic input).
+// A bumpy, noisy sphere: the tests' icosphere subdivided `levels` times with
+// radial waves and a little deterministic noise (the synthetic input).
 Mesh MakeBumpySphere(int levels) {
-  Mesh m;
-  const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
-  const float base[12][3] = {{-1, t, 0},
-                             {1, t, 0},
-                             {-1, -t, 0},
-                             {1, -t, 0},
-                             {0, -1, t},
-                             {0, 1, t},
-                             {0, -1, -t},
-                             {0, 1, -t},
-                             {t, 0, -1},
-                             {t, 0, 1},
-                             {-t, 0, -1},
-                             {-t, 0, 1}};
-  for (const auto& p : base) m.positions.push_back(Vec3f(p[0], p[1], p[2]).normalized());
-  m.faces = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-             {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-             {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
-  for (int level = 0; level < levels; ++level) {
-    std::vector<std::pair<uint64_t, uint32_t>> edges;
-    std::vector<Face> next;
-    // Midpoints keyed by the sorted edge, deduplicated through a sort.
-    for (const Face& f : m.faces) {
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t a = std::min(f[k], f[(k + 1) % 3]), b = std::max(f[k], f[(k + 1) % 3]);
-        edges.push_back({(static_cast<uint64_t>(a) << 32) | b, 0});
-      }
-    }
-    std::sort(edges.begin(), edges.end());
-    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-    for (auto& [key, index] : edges) {
-      index = static_cast<uint32_t>(m.positions.size());
-      m.positions.push_back((m.positions[key >> 32] + m.positions[key & 0xffffffffu]).normalized());
-    }
-    auto mid = [&](uint32_t a, uint32_t b) {
-      const uint64_t key = (static_cast<uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
-      return std::lower_bound(edges.begin(), edges.end(), std::pair<uint64_t, uint32_t>{key, 0})->second;
-    };
-    for (const Face& f : m.faces) {
-      const uint32_t ab = mid(f[0], f[1]), bc = mid(f[1], f[2]), ca = mid(f[2], f[0]);
-      next.push_back({f[0], ab, ca});
-      next.push_back({f[1], bc, ab});
-      next.push_back({f[2], ca, bc});
-      next.push_back({ab, bc, ca});
-    }
-    m.faces = std::move(next);
-  }
+  Mesh m = meshloc::testing::MakeIcosphere(levels);
   uint64_t state = 12345;
   for (Vec3f& p : m.positions) {
     state = state * 6364136223846793005ull + 1442695040888963407ull;

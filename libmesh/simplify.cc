@@ -122,6 +122,9 @@ struct Scratch {
 
 enum VertexFlag : uint8_t { kRemoved = 1, kBoundary = 2, kLocked = 4 };
 
+// Valid()'s answer: the collapse is allowed, or the rule that forbids it.
+enum Verdict : uint8_t { kValid = 0, kRejectLink, kRejectBoundary, kRejectNormal, kRejectQuality, kNumVerdicts };
+
 // The working mesh. Vertex v's faces live in "slots": slot s is the span
 // adj[begin[s], begin[s] + count[s]) of the vertex->face CSR built from the
 // input, and next_slot chains the slots of every vertex collapsed into v.
@@ -152,6 +155,7 @@ class Engine {
     quadrics_.resize(nv);
     SetUpAttributes();
     cos_max_normal_change_ = std::cos(options.max_normal_change_deg * std::numbers::pi / 180.0);
+    min_quality_ = options.min_triangle_quality;
     boundary_weight_ = options.preserve_boundary ? options.preserve_boundary_weight : options.boundary_weight;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const tbb::blocked_range<size_t>& r) {
       for (size_t v = r.begin(); v != r.end(); ++v) InitVertex(static_cast<uint32_t>(v));
@@ -159,6 +163,9 @@ class Engine {
   }
 
   int64_t live_faces() const { return live_faces_; }
+  int64_t locked_vertices() const {
+    return std::count_if(flags_.begin(), flags_.end(), [](uint8_t f) { return (f & kLocked) && !(f & kRemoved); });
+  }
 
   // Phase 1: cells in parallel, borders locked; then cells 8 times larger
   // (whose interiors now hold the previous borders), while there are two or
@@ -244,7 +251,7 @@ class Engine {
       live_faces_ -= result.faces_removed;
       report->collapses += result.collapses;
       report->parallel_collapses += result.collapses;
-      report->rejected_collapses += result.rejected;
+      AddRejections(result, report);
       report->stopped_by_error = report->stopped_by_error || result.stopped_by_error;
     }
   }
@@ -262,8 +269,9 @@ class Engine {
     });
     live_faces_ -= result.faces_removed;
     report->collapses += result.collapses;
-    report->rejected_collapses += result.rejected;
+    AddRejections(result, report);
     report->stopped_by_error = report->stopped_by_error || result.stopped_by_error;
+    report->relaxed_quality_rule = result.relaxed_quality_rule;
   }
 
   Mesh Output(SimplifyReport* report) const;
@@ -272,9 +280,19 @@ class Engine {
   struct CellResult {
     int64_t faces_removed = 0;
     int64_t collapses = 0;
-    int64_t rejected = 0;
+    int64_t rejected[kNumVerdicts] = {};  // by Verdict
     bool stopped_by_error = false;
+    bool relaxed_quality_rule = false;
   };
+
+  static void AddRejections(const CellResult& result, SimplifyReport* report) {
+    report->rejected_link += result.rejected[kRejectLink];
+    report->rejected_boundary += result.rejected[kRejectBoundary];
+    report->rejected_normal += result.rejected[kRejectNormal];
+    report->rejected_quality += result.rejected[kRejectQuality];
+    report->rejected_collapses =
+        report->rejected_link + report->rejected_boundary + report->rejected_normal + report->rejected_quality;
+  }
 
   static uint32_t Spread(uint32_t x) {
     x &= 0x3ff;
@@ -433,7 +451,7 @@ class Engine {
 
   // Link condition, boundary rules, normal and triangle-quality tests for
   // collapsing a-b to p. Sets *shared to the faces the collapse removes.
-  bool Valid(uint32_t a, uint32_t b, const Vec3d& p, Scratch* scratch, int* shared) const {
+  Verdict Valid(uint32_t a, uint32_t b, const Vec3d& p, Scratch* scratch, int* shared) const {
     const uint32_t stamp = scratch->Next(pos_.size());
     uint32_t* mark = scratch->mark.data();
     int faces_a = 0, faces_b = 0;
@@ -453,48 +471,63 @@ class Engine {
         ++common;
       }
     });
-    if (*shared == 0 || *shared > 2 || common != *shared) return false;
+    if (*shared == 0 || *shared > 2 || common != *shared) return kRejectLink;
     const bool boundary_a = flags_[a] & kBoundary, boundary_b = flags_[b] & kBoundary;
-    if (boundary_a && boundary_b && *shared == 2) return false;  // would pinch two boundary loops
+    if (boundary_a && boundary_b && *shared == 2) return kRejectBoundary;  // would pinch two boundary loops
     const int merged = faces_a + faces_b - 2 * *shared;
-    if (merged < ((boundary_a || boundary_b) ? 1 : 3)) return false;
-    bool ok = true;
+    if (merged < ((boundary_a || boundary_b) ? 1 : 3)) return kRejectLink;
+    Verdict ok = kValid;
+    // Thinnest face of the two stars after and (only when needed) before,
+    // removed faces included: a collapse may leave a face thinner than min_quality_ only when
+    // the thinnest face around it was thinner still, so collapses that remove
+    // or widen slivers stay allowed (a rule on each face alone stalls on
+    // meshes full of slivers, such as marching-cubes output).
+    double min_old = std::numeric_limits<double>::infinity(), min_new = min_old;
+    constexpr double k = 2.0 * 1.7320508075688772;  // 4 sqrt(3) area = 2 sqrt(3) |n|
+    auto quality = [](double len, double edges2) { return edges2 > 0 ? k * len / edges2 : 0.0; };
     auto check = [&](uint32_t moved, uint32_t other) {
       ForFaces(moved, [&](uint32_t f) {
-        if (!ok) return;
+        if (ok != kValid) return;
         const Face& t = faces_[f];
         if (t[0] == other || t[1] == other || t[2] == other) return;  // removed by the collapse
         const Vec3d& p0 = pos_[t[0]];
         const Vec3d& p1 = pos_[t[1]];
         const Vec3d& p2 = pos_[t[2]];
+        const Vec3d n_old = (p1 - p0).cross(p2 - p0);
+        const double len_old = n_old.norm();
         const Vec3d q0 = t[0] == moved ? p : p0;
         const Vec3d q1 = t[1] == moved ? p : p1;
         const Vec3d q2 = t[2] == moved ? p : p2;
-        const Vec3d n_old = (p1 - p0).cross(p2 - p0);
         const Vec3d n_new = (q1 - q0).cross(q2 - q0);
-        const double len_old = n_old.norm(), len_new = n_new.norm();
-        if (len_new == 0) {
-          ok = false;
+        const double len_new = n_new.norm();
+        if (len_new == 0 || n_new.dot(n_old) < cos_max_normal_change_ * len_old * len_new) {
+          ok = kRejectNormal;
           return;
         }
-        if (n_new.dot(n_old) < cos_max_normal_change_ * len_old * len_new) {
-          ok = false;
-          return;
-        }
-        if (options_.min_triangle_quality > 0) {
-          constexpr double k = 2.0 * 1.7320508075688772;  // 4 sqrt(3) area = 2 sqrt(3) |n|
-          const double q_new =
-              k * len_new / ((q1 - q0).squaredNorm() + (q2 - q1).squaredNorm() + (q0 - q2).squaredNorm());
-          if (q_new < options_.min_triangle_quality) {
-            const double q_old =
-                k * len_old / ((p1 - p0).squaredNorm() + (p2 - p1).squaredNorm() + (p0 - p2).squaredNorm());
-            if (q_new < q_old) ok = false;
-          }
+        if (min_quality_ > 0) {
+          min_new = std::min(
+              min_new, quality(len_new, (q1 - q0).squaredNorm() + (q2 - q1).squaredNorm() + (q0 - q2).squaredNorm()));
         }
       });
     };
     check(a, b);
-    if (ok) check(b, a);
+    if (ok == kValid) check(b, a);
+    if (ok == kValid && min_new < min_quality_) {
+      // Rarely needed, so only now: the thinnest face before (the faces the
+      // collapse removes included; shared faces are seen twice, harmlessly).
+      auto old_quality = [&](uint32_t f) {
+        const Face& t = faces_[f];
+        const Vec3d& p0 = pos_[t[0]];
+        const Vec3d& p1 = pos_[t[1]];
+        const Vec3d& p2 = pos_[t[2]];
+        min_old = std::min(min_old,
+                           quality((p1 - p0).cross(p2 - p0).norm(),
+                                   (p1 - p0).squaredNorm() + (p2 - p1).squaredNorm() + (p0 - p2).squaredNorm()));
+      };
+      ForFaces(a, old_quality);
+      ForFaces(b, old_quality);
+      if (min_new < min_old) ok = kRejectQuality;
+    }
     return ok;
   }
 
@@ -614,8 +647,9 @@ class Engine {
           continue;
         }
         int shared = 0;
-        if (!Valid(e.a, e.b, c.position, &scratch, &shared)) {
-          ++result.rejected;
+        const Verdict verdict = Valid(e.a, e.b, c.position, &scratch, &shared);
+        if (verdict != kValid) {
+          ++result.rejected[verdict];
           continue;
         }
         if (result.faces_removed + shared > budget) {
@@ -644,13 +678,21 @@ class Engine {
         // No 1-face collapse left for the last face: end one below the target.
         const Candidate c = Evaluate(overshoot.a, overshoot.b);
         int shared = 0;
-        if (Valid(overshoot.a, overshoot.b, c.position, &scratch, &shared)) {
+        if (Valid(overshoot.a, overshoot.b, c.position, &scratch, &shared) == kValid) {
           result.faces_removed += Apply(overshoot.a, overshoot.b, c.position);
           ++result.collapses;
           break;
         }
       }
       has_overshoot = false;
+      if (collapses_in_round == 0 && allow_overshoot && min_quality_ > 0 && result.faces_removed < budget) {
+        // Last resort for the exact count: the serial pass stalled above the
+        // target, so it goes on without the quality rule (manifoldness and
+        // the normal limit still hold). Never needed on the tested meshes.
+        min_quality_ = 0;
+        result.relaxed_quality_rule = true;
+        collapses_in_round = 1;
+      }
     }
     return result;
   }
@@ -669,6 +711,7 @@ class Engine {
   size_t num_attrs_ = 0;
   std::vector<float> attrs_;
   double cos_max_normal_change_ = 0;
+  double min_quality_ = 0;
   double boundary_weight_ = 0;
   tbb::enumerable_thread_specific<Scratch> scratch_;
 };
@@ -754,6 +797,12 @@ Json SimplifyReport::ToJson() const {
               {"output_faces", output_faces},
               {"collapses", collapses},
               {"rejected_collapses", rejected_collapses},
+              {"rejected_link", rejected_link},
+              {"rejected_boundary", rejected_boundary},
+              {"rejected_normal", rejected_normal},
+              {"rejected_quality", rejected_quality},
+              {"locked_vertices", locked_vertices},
+              {"relaxed_quality_rule", relaxed_quality_rule},
               {"stopped_by_error", stopped_by_error},
               {"num_cells", num_cells},
               {"parallel_collapses", parallel_collapses},
@@ -809,6 +858,7 @@ Mesh SimplifyMesh(const Mesh& input,
   arena.execute([&] {
     Engine engine(input, options);
     const int64_t to_remove = engine.live_faces() - target;
+    r.locked_vertices = engine.locked_vertices();
     if (to_remove > 0) {
       const auto t0 = std::chrono::steady_clock::now();
       engine.ParallelPhase(target, &r, progress, to_remove);

@@ -11,10 +11,10 @@
 // quadrics perpendicular to their face (Garland & Heckbert, section 6).
 //
 // A collapse is rejected when it would break manifoldness (link condition),
-// turn an adjacent face by more than `max_normal_change_deg`, or create a
-// triangle thinner than `min_triangle_quality` (unless it was already that
-// thin). Vertex colors and per-vertex scalars are interpolated along the
-// collapsed edge at the new position.
+// turn an adjacent face by more than `max_normal_change_deg`, or leave a
+// triangle thinner than `min_triangle_quality` where the thinnest triangle
+// around the edge was not thinner still before (so slivers can be removed). Vertex colors and per-vertex scalars are
+// interpolated along the collapsed edge at the new position.
 //
 // Parallelism: the vertices are split into spatial cells (Morton order, a
 // fixed number of cells that depends only on the mesh size). Each cell
@@ -56,8 +56,9 @@ struct SimplifyOptions {
   // (0, 180]. 90 only forbids flips; smaller keeps normals smoother.
   double max_normal_change_deg = 75.0;
   // Triangle quality 4*sqrt(3)*area / (sum of squared edge lengths), 1 for
-  // equilateral, 0 for degenerate: collapses that make a triangle worse than
-  // this are rejected. In [0, 1).
+  // equilateral, 0 for degenerate: a collapse that leaves a triangle worse
+  // than this is rejected unless the worst triangle around the edge was
+  // worse still before it. In [0, 1).
   double min_triangle_quality = 0.02;
   // Threads (0 = all cores); the result does not depend on it.
   int num_threads = 0;
@@ -73,7 +74,15 @@ struct SimplifyReport {
   int64_t output_vertices = 0;
   int64_t output_faces = 0;
   int64_t collapses = 0;
-  int64_t rejected_collapses = 0;  // link, normal or quality test failed
+  int64_t rejected_collapses = 0;  // the sum of the four below
+  int64_t rejected_link = 0;       // would break manifoldness (link condition, too few faces left)
+  int64_t rejected_boundary = 0;   // interior edge between two boundary vertices
+  int64_t rejected_normal = 0;     // a face would turn by more than max_normal_change_deg
+  int64_t rejected_quality = 0;    // a face would become thinner than min_triangle_quality
+  int64_t locked_vertices = 0;     // on a non-manifold edge or of valence > 64: never moved
+  // The serial pass stalled above the target and went on without the
+  // min_triangle_quality rule.
+  bool relaxed_quality_rule = false;
   bool stopped_by_error = false;   // some collapses were skipped for max_error
   int num_cells = 0;               // spatial cells of the parallel phase
   int64_t parallel_collapses = 0;  // collapses made in the parallel phase

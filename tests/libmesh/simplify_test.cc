@@ -64,6 +64,104 @@ TEST(Simplify, ReachesExactOddFaceCountOnOpenMesh) {
   ExpectManifold(out);
 }
 
+// A bumpy sphere extracted by marching tetrahedra from its signed distance
+// sampled on an n^3 lattice over [-1.3, 1.3]^3 (each cube split into six
+// tetrahedra around its main diagonal): every vertex lies on a lattice edge,
+// so, like the marching-cubes output of range scans (the Stanford dragon),
+// the mesh is full of slivers and caps.
+Mesh MakeMarchingTetrahedraSphere(int n) {
+  const auto sdf = [](const Vec3f& p) {
+    return p.norm() - 1.0f - 0.1f * std::sin(5.0f * p.x()) * std::sin(4.0f * p.y()) * std::sin(3.0f * p.z());
+  };
+  const float step = 2.6f / static_cast<float>(n);
+  const auto corner = [&](int i, int j, int k) {
+    return Vec3f(-1.3f + step * static_cast<float>(i),
+                 -1.3f + step * static_cast<float>(j),
+                 -1.3f + step * static_cast<float>(k));
+  };
+  const auto lattice_id = [n](int i, int j, int k) { return static_cast<int64_t>((k * (n + 1) + j) * (n + 1) + i); };
+  Mesh m;
+  std::map<std::pair<int64_t, int64_t>, uint32_t> crossing;
+  const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  for (int k = 0; k < n; ++k) {
+    for (int j = 0; j < n; ++j) {
+      for (int i = 0; i < n; ++i) {
+        for (const auto& perm : perms) {
+          int c[4][3] = {{i, j, k}, {i, j, k}, {i, j, k}, {i + 1, j + 1, k + 1}};
+          c[1][perm[0]] += 1;
+          c[2][perm[0]] += 1;
+          c[2][perm[1]] += 1;
+          Vec3f pos[4];
+          float value[4];
+          int64_t ids[4];
+          std::vector<int> inside, outside;
+          for (int t = 0; t < 4; ++t) {
+            pos[t] = corner(c[t][0], c[t][1], c[t][2]);
+            value[t] = sdf(pos[t]);
+            ids[t] = lattice_id(c[t][0], c[t][1], c[t][2]);
+            (value[t] < 0 ? inside : outside).push_back(t);
+          }
+          if (inside.empty() || outside.empty()) continue;
+          const auto cross = [&](int s, int t) {
+            const auto key = std::minmax(ids[s], ids[t]);
+            const auto it = crossing.find(key);
+            if (it != crossing.end()) return it->second;
+            const float u = value[s] / (value[s] - value[t]);
+            const auto index = static_cast<uint32_t>(m.positions.size());
+            m.positions.push_back(pos[s] + u * (pos[t] - pos[s]));
+            crossing.emplace(key, index);
+            return index;
+          };
+          Vec3f in_mean = Vec3f::Zero(), out_mean = Vec3f::Zero();
+          for (int t : inside) in_mean += pos[t] / static_cast<float>(inside.size());
+          for (int t : outside) out_mean += pos[t] / static_cast<float>(outside.size());
+          const auto emit = [&](uint32_t x, uint32_t y, uint32_t z) {
+            const Vec3f normal = (m.positions[y] - m.positions[x]).cross(m.positions[z] - m.positions[x]);
+            if (normal.dot(out_mean - in_mean) < 0) std::swap(y, z);
+            m.faces.push_back({x, y, z});
+          };
+          if (inside.size() == 1 || outside.size() == 1) {
+            const bool one_in = inside.size() == 1;
+            const int apex = one_in ? inside[0] : outside[0];
+            const std::vector<int>& rest = one_in ? outside : inside;
+            emit(cross(apex, rest[0]), cross(apex, rest[1]), cross(apex, rest[2]));
+          } else {
+            const uint32_t p00 = cross(inside[0], outside[0]), p01 = cross(inside[0], outside[1]);
+            const uint32_t p11 = cross(inside[1], outside[1]), p10 = cross(inside[1], outside[0]);
+            emit(p00, p01, p11);
+            emit(p00, p11, p10);
+          }
+        }
+      }
+    }
+  }
+  return m;
+}
+
+// The dragon-at-1 % stall (22,522 faces for a target of 8,714): marching-cubes
+// slivers. A quality rule on each face alone rejects every collapse that
+// makes any sliver thinner, and with slivers everywhere that blocks the run;
+// this sphere stalled at 158 faces for a target of 100 with that rule. The
+// rule on the thinnest face of the star reaches the target.
+TEST(Simplify, ReachesTargetOnMarchingTetrahedraSlivers) {
+  const Mesh sphere = MakeMarchingTetrahedraSphere(24);
+  ASSERT_EQ(sphere.NumFaces(), 9976u);
+  EXPECT_EQ(ExpectManifold(sphere), 0);
+  SimplifyOptions options;
+  options.ratio = 0.01;
+  SimplifyReport report;
+  const Mesh out = SimplifyMesh(sphere, options, &report);
+  EXPECT_EQ(out.NumFaces(), 100u);
+  EXPECT_FALSE(report.relaxed_quality_rule);
+  EXPECT_GT(report.rejected_quality, 0);  // the rule was exercised, not bypassed
+  EXPECT_EQ(ExpectManifold(out), 0);
+  // Star-shaped around the origin at this resolution: every face faces out.
+  for (const Face& f : out.faces) {
+    const Vec3f c = (out.positions[f[0]] + out.positions[f[1]] + out.positions[f[2]]) / 3.0f;
+    EXPECT_GT(FaceNormal(out, f).dot(c.normalized()), 0.0f);
+  }
+}
+
 TEST(Simplify, OddTargetOnClosedMeshGivesOneFewer) {
   SimplifyOptions options;
   options.target_faces = 1001;
