@@ -57,6 +57,6 @@ meshloc_set_warnings(localize_bench)
 
 # poisson_bench: ml-poisson native vs colmap poisson_mesher (runs the tools).
 add_executable(poisson_bench poisson_bench.cc)
-target_link_libraries(poisson_bench PRIVATE meshloc::mesh)
+target_link_libraries(poisson_bench PRIVATE meshloc::mesh CGAL::CGAL)
 meshloc_set_warnings(poisson_bench)
 add_dependencies(poisson_bench ml-poisson)

@@ -3,13 +3,28 @@
 // wall and CPU time and peak memory (from /usr/bin/time -v around the tool,
 // so both engines are measured the same way, process start and PLY I/O
 // included), output size, accuracy against the analytic surface where there
-// is one (a noisy unit sphere), and the symmetric RMS distance between the
-// two engines' meshes. Measures; asserts nothing.
+// is one (a noisy unit sphere), the symmetric RMS distance between the two
+// engines' meshes, and for every input two distances that need no ground
+// truth: from the input points to the mesh (how well the surface fits the
+// data; mean and 95th percentile) and the fraction of the mesh's vertices
+// farther than 1 % of the bounding-box diagonal from every input point (the
+// surface Poisson invents where there are no samples, e.g. the closing
+// surfaces of an open scan, which no engine constrains and which dominate
+// the engine-to-engine distance there). Measures; asserts nothing.
 //
-//   poisson_bench [--points N] [--depths 8,10] [--threads 1] [--data DIR]
-//                 [--work DIR] [--engines native,colmap]
+//   poisson_bench [--points N] [--depths 8,10,12] [--threads 1] [--data DIR]
+//                 [--work DIR] [--engines native,colmap] [--fused PLY]
+//                 [--inputs sphere,kitten.xyz,building.ply,fused]
 // DIR defaults: $MESHLOC_TESTDATA (CGAL's kitten.xyz and building.ply are
-// used when present) and $TMPDIR/poisson_bench.
+// used when present) and $TMPDIR/poisson_bench; --fused adds a dataset's
+// dense/fused.ply (e.g. the synthetic dataset's).
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Orthogonal_k_neighbor_search.h>
+#include <CGAL/Search_traits_3.h>
+#include <CGAL/Simple_cartesian.h>
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cstdio>
@@ -25,6 +40,7 @@
 #include "libmesh/mesh_distance.h"
 #include "libmesh/mesh_io.h"
 #include "libmesh/ply_io.h"
+#include "libmesh/point_cloud.h"
 #include "libmesh/subprocess.h"
 
 namespace fs = std::filesystem;
@@ -39,8 +55,54 @@ struct Run {
   size_t vertices = 0, faces = 0;
   double file_mb = 0;
   double mean_error = -1, p95_error = -1;  // vs the analytic sphere
+  double fit_mean = -1, fit_p95 = -1;      // input points -> mesh
+  double unsupported_fraction = -1;        // vertices > 1 % of the diagonal from every point
   mesh::Mesh mesh;
 };
+
+using K = CGAL::Simple_cartesian<double>;
+using Triangles = std::vector<K::Triangle_3>;
+using AabbTree = CGAL::AABB_tree<CGAL::AABB_traits<K, CGAL::AABB_triangle_primitive<K, Triangles::const_iterator>>>;
+using KdSearch = CGAL::Orthogonal_k_neighbor_search<CGAL::Search_traits_3<K>>;
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return -1;
+  std::sort(v.begin(), v.end());
+  return v[static_cast<size_t>(q * (v.size() - 1))];
+}
+
+// Distances from (up to 200 k evenly strided) input points to the mesh, and
+// the fraction of mesh vertices whose nearest input point is farther than
+// 1 % of the points' bounding-box diagonal.
+void MeasureFit(const std::vector<K::Point_3>& points, double diagonal, Run* r) {
+  Triangles triangles;
+  for (const auto& f : r->mesh.faces) {
+    auto P = [&](uint32_t v) {
+      const auto& p = r->mesh.positions[v];
+      return K::Point_3(p.x(), p.y(), p.z());
+    };
+    const K::Triangle_3 t(P(f[0]), P(f[1]), P(f[2]));
+    if (!t.is_degenerate()) triangles.push_back(t);
+  }
+  if (triangles.empty()) return;
+  AabbTree tree(triangles.begin(), triangles.end());
+  tree.accelerate_distance_queries();
+  const size_t stride = std::max<size_t>(1, points.size() / 200000);
+  std::vector<double> d;
+  for (size_t i = 0; i < points.size(); i += stride) d.push_back(std::sqrt(tree.squared_distance(points[i])));
+  double sum = 0;
+  for (double v : d) sum += v;
+  r->fit_mean = sum / d.size();
+  r->fit_p95 = Percentile(d, 0.95);
+  KdSearch::Tree kd(points.begin(), points.end());
+  const double limit2 = (0.01 * diagonal) * (0.01 * diagonal);
+  size_t far = 0;
+  for (const auto& p : r->mesh.positions) {
+    KdSearch search(kd, K::Point_3(p.x(), p.y(), p.z()), 1);
+    far += search.begin()->second > limit2;
+  }
+  r->unsupported_fraction = static_cast<double>(far) / std::max<size_t>(1, r->mesh.NumVertices());
+}
 
 std::vector<std::string> Split(const std::string& s) {
   std::vector<std::string> out;
@@ -86,7 +148,9 @@ double ElapsedSeconds(const std::string& output) {
 
 int main(int argc, char** argv) {
   size_t points = 300000;
-  std::vector<int> depths = {8, 10};
+  std::vector<int> depths = {8, 10, 12};
+  std::vector<std::string> only_inputs;
+  fs::path fused;
   std::vector<std::string> engines = {"native", "colmap"};
   int threads = 1;
   const char* env_data = std::getenv("MESHLOC_TESTDATA");
@@ -112,6 +176,10 @@ int main(int argc, char** argv) {
       bin = value();
     else if (a == "--engines")
       engines = Split(value());
+    else if (a == "--fused")
+      fused = value();
+    else if (a == "--inputs")
+      only_inputs = Split(value());
     else if (a.rfind("--benchmark", 0) == 0)
       continue;  // run_benchmarks.sh's flag
     else {
@@ -129,9 +197,24 @@ int main(int argc, char** argv) {
     const fs::path p = data / "cgal" / "points_3" / name;
     if (!data.empty() && fs::exists(p)) inputs.push_back({name, p.string()});
   }
+  if (!fused.empty()) inputs.push_back({"fused", fused.string()});
+  if (!only_inputs.empty()) {
+    std::erase_if(inputs, [&](const auto& in) {
+      return std::find(only_inputs.begin(), only_inputs.end(), in.first) == only_inputs.end();
+    });
+  }
 
   std::vector<Run> runs;
   for (const auto& [label, path] : inputs) {
+    const mesh::PointCloud cloud = mesh::ReadPointCloud(path);
+    std::vector<K::Point_3> points;
+    Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = -lo;
+    for (const auto& p : cloud.positions) {
+      points.emplace_back(p.x(), p.y(), p.z());
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    const double diagonal = (hi - lo).cast<double>().norm();
     for (int depth : depths) {
       for (const std::string& engine : engines) {
         Run r;
@@ -167,6 +250,7 @@ int main(int argc, char** argv) {
         r.mesh = mesh::ReadPlyMesh(out);
         r.vertices = r.mesh.NumVertices();
         r.faces = r.mesh.NumFaces();
+        MeasureFit(points, diagonal, &r);
         if (label == "sphere") {
           std::vector<double> e;
           for (const auto& p : r.mesh.positions) e.push_back(std::abs(p.cast<double>().norm() - 1.0));
@@ -177,20 +261,42 @@ int main(int argc, char** argv) {
           r.p95_error = e.empty() ? -1 : e[static_cast<size_t>(0.95 * (e.size() - 1))];
         }
         std::cerr << label << " d" << depth << " " << engine << ": " << r.wall_s << " s wall, " << r.cpu_s << " s cpu, "
-                  << r.peak_mb << " MB\n";
+                  << r.peak_mb << " MB, fit " << r.fit_mean << " / " << r.fit_p95 << ", unsupported "
+                  << r.unsupported_fraction << "\n";
         runs.push_back(std::move(r));
       }
     }
   }
 
   std::printf(
-      "| input | depth | engine | wall s | cpu s | peak MB | vertices | faces | file MB | mean err | p95 err | RMS "
-      "dist to colmap |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "| input | depth | engine | wall s | cpu s | peak MB | vertices | faces | file MB | mean err | p95 err | "
+      "points->mesh mean | p95 | unsupported vertices | RMS dist to colmap |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  // Runs of one engine only (e.g. the slow colmap rows measured earlier
+  // into the same --work folder) compare against the other engine's mesh
+  // left there.
+  std::vector<Run> earlier;
+  if (std::find(engines.begin(), engines.end(), "colmap") == engines.end()) {
+    for (const Run& r : runs) {
+      const fs::path path = work / (r.input + "_colmap_" + std::to_string(r.depth) + ".ply");
+      if (!fs::exists(path)) continue;
+      Run c;
+      c.input = r.input;
+      c.engine = "colmap";
+      c.depth = r.depth;
+      c.mesh = mesh::ReadPlyMesh(path.string());
+      c.faces = c.mesh.NumFaces();
+      earlier.push_back(std::move(c));
+    }
+  }
   for (const Run& r : runs) {
     std::string chamfer = "";
     if (r.engine == "native") {
-      for (const Run& c : runs) {
+      std::vector<const Run*> others;
+      for (const Run& c : runs) others.push_back(&c);
+      for (const Run& c : earlier) others.push_back(&c);
+      for (const Run* other : others) {
+        const Run& c = *other;
         if (c.engine == "colmap" && c.input == r.input && c.depth == r.depth && c.faces > 0 && r.faces > 0) {
           mesh::MeshDistanceOptions options;
           options.num_samples = 200000;
@@ -201,7 +307,7 @@ int main(int argc, char** argv) {
         }
       }
     }
-    std::printf("| %s | %d | %s | %.2f | %.2f | %.0f | %zu | %zu | %.1f | %s | %s | %s |\n",
+    std::printf("| %s | %d | %s | %.2f | %.2f | %.0f | %zu | %zu | %.1f | %s | %s | %.3g | %.3g | %.1f %% | %s |\n",
                 r.input.c_str(),
                 r.depth,
                 r.engine.c_str(),
@@ -213,6 +319,9 @@ int main(int argc, char** argv) {
                 r.file_mb,
                 r.mean_error < 0 ? "" : (std::ostringstream() << r.mean_error).str().c_str(),
                 r.p95_error < 0 ? "" : (std::ostringstream() << r.p95_error).str().c_str(),
+                r.fit_mean,
+                r.fit_p95,
+                100.0 * r.unsupported_fraction,
                 chamfer.c_str());
   }
   return 0;

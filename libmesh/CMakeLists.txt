@@ -25,6 +25,7 @@ add_library(meshloc_mesh STATIC
   mesh.cc
   mesh_distance.cc
   mesh_io.cc
+  normal_estimation.cc
   obj_io.cc
   off_io.cc
   ply_io.cc
@@ -52,3 +53,6 @@ target_link_libraries(meshloc_mesh
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json CLI11::CLI11 spdlog::spdlog TBB::tbb
   PRIVATE draco::draco OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::xxhash CGAL::CGAL)
 meshloc_set_warnings(meshloc_mesh)
+# CGAL's jet fitting needs its Eigen SVD, and its parallel point-set
+# processing TBB (both linked above).
+set_source_files_properties(normal_estimation.cc PROPERTIES COMPILE_DEFINITIONS "CGAL_EIGEN3_ENABLED;CGAL_LINKED_WITH_TBB")

@@ -67,7 +67,7 @@ CornerSplats SplatSamples(const pr::Octree& tree, const pr::Samples& samples, co
     const int leaf = tree.Descend(p, &path);
     for (int d = 0; d <= leaf; ++d) {
       const auto cell = pr::CellOf(p, d);
-      const auto& corners = tree.levels[d].node_corners[path[d]];
+      const auto corners = tree.levels[d].NodeCorners(path[d]);
       for (int i = 0; i < 8; ++i) {
         const float w = static_cast<float>(pr::CornerWeight(p, cell, d, i));
         splats.count[d][corners[i]] += w;
@@ -123,6 +123,7 @@ Json PoissonReport::ToJson() const {
               {"reached_depth", reached_depth},
               {"tree_depth", tree_depth},
               {"nodes_per_depth", nodes_per_depth},
+              {"tree_memory_bytes", tree_memory_bytes},
               {"unknowns_per_depth", unknowns_per_depth},
               {"solver_iterations_per_depth", iterations_per_depth},
               {"initial_residual_per_depth", initial_residual_per_depth},
@@ -254,6 +255,7 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
 
     const pr::Octree tree = pr::BuildOctree(samples.positions, samples.depths, tree_depth, options.full_depth);
     for (const auto& level : tree.levels) rep.nodes_per_depth.push_back(level.keys.size());
+    rep.tree_memory_bytes = tree.MemoryBytes();
     timer.Phase("octree");
 
     pr::SolverOptions solver_options;
@@ -313,7 +315,7 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
       double color_weight = 0.0;
       for (int d = 0; d <= leaf; ++d) {
         const auto cell = pr::CellOf(p, d);
-        const auto& corners = tree.levels[d].node_corners[path[d]];
+        const auto corners = tree.levels[d].NodeCorners(path[d]);
         double count = 0.0;
         Eigen::Vector3d color = Eigen::Vector3d::Zero();
         for (int i = 0; i < 8; ++i) {

@@ -71,6 +71,7 @@ struct PoissonReport {
   int reached_depth = 0;  // finest depth any sample's density supports
   int tree_depth = 0;     // depth of the tree and of the extraction grid
   std::vector<size_t> nodes_per_depth;
+  size_t tree_memory_bytes = 0;  // the octree's arrays (keys, children, corners)
   std::vector<size_t> unknowns_per_depth;
   std::vector<int> iterations_per_depth;
   std::vector<double> initial_residual_per_depth;

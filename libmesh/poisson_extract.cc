@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstdint>
 #include <deque>
-#include <unordered_map>
-#include <unordered_set>
+#include <vector>
 
 namespace meshloc::mesh::poisson {
 namespace {
@@ -65,6 +65,69 @@ const CubeTables& Tables() {
   return tables;
 }
 
+// An open-addressing hash map from 64-bit grid keys (never all ones) to
+// values, with linear probing, kept between 35 % and 70 % full: about half
+// the memory of std::unordered_map's node per entry, which dominates the
+// extraction's memory (one entry per visited cell, evaluated corner and
+// crossed edge). Only looked up, never iterated, so its layout cannot
+// change the output.
+template <typename V>
+class FlatKeyMap {
+ public:
+  static constexpr uint64_t kEmpty = ~uint64_t{0};
+
+  explicit FlatKeyMap(size_t expected) {
+    size_t capacity = 16;
+    while (capacity * 7 < expected * 10) capacity *= 2;
+    keys_.assign(capacity, kEmpty);
+    values_.resize(capacity);
+  }
+  // The value of `key`, or nullptr.
+  const V* Find(uint64_t key) const {
+    for (size_t i = Slot(key);; i = (i + 1) & (keys_.size() - 1)) {
+      if (keys_[i] == key) return &values_[i];
+      if (keys_[i] == kEmpty) return nullptr;
+    }
+  }
+  // Inserts (key, value) unless present; returns whether it inserted.
+  bool Insert(uint64_t key, const V& value) {
+    assert(key != kEmpty);
+    if ((size_ + 1) * 10 > keys_.size() * 7) Grow();
+    for (size_t i = Slot(key);; i = (i + 1) & (keys_.size() - 1)) {
+      if (keys_[i] == key) return false;
+      if (keys_[i] == kEmpty) {
+        keys_[i] = key;
+        values_[i] = value;
+        ++size_;
+        return true;
+      }
+    }
+  }
+  size_t size() const { return size_; }
+
+ private:
+  size_t Slot(uint64_t key) const {
+    // Fibonacci hashing: Morton keys of neighbours differ in low bits.
+    return static_cast<size_t>((key * 0x9E3779B97F4A7C15ULL) >> 20) & (keys_.size() - 1);
+  }
+  void Grow() {
+    std::vector<uint64_t> old_keys(keys_.size() * 2, kEmpty);
+    std::vector<V> old_values(values_.size() * 2);
+    old_keys.swap(keys_);
+    old_values.swap(values_);
+    size_ = 0;
+    for (size_t i = 0; i < old_keys.size(); ++i) {
+      if (old_keys[i] != kEmpty) Insert(old_keys[i], old_values[i]);
+    }
+  }
+
+  std::vector<uint64_t> keys_;
+  std::vector<V> values_;
+  size_t size_ = 0;
+};
+
+struct Empty {};
+
 class Extractor {
  public:
   Extractor(const Octree& tree,
@@ -79,7 +142,9 @@ class Extractor {
         size_(uint32_t{1} << grid_depth),
         iso_(iso),
         positions_(positions),
-        faces_(faces) {}
+        faces_(faces),
+        values_(1024),
+        edge_vertices_(1024) {}
 
   void Run(const std::vector<Vec3d>& seeds, ExtractReport* report) {
     std::vector<uint64_t> seed_cells;
@@ -90,11 +155,10 @@ class Extractor {
     }
     std::sort(seed_cells.begin(), seed_cells.end());
     seed_cells.erase(std::unique(seed_cells.begin(), seed_cells.end()), seed_cells.end());
-    std::unordered_set<uint64_t> visited;
-    visited.reserve(seed_cells.size() * 4);
+    FlatKeyMap<Empty> visited(seed_cells.size() * 2);
     std::deque<uint64_t> queue;
     for (uint64_t key : seed_cells) {
-      if (visited.insert(key).second) queue.push_back(key);
+      if (visited.Insert(key, {})) queue.push_back(key);
       while (!queue.empty()) {
         const uint64_t cell = queue.front();
         queue.pop_front();
@@ -110,7 +174,7 @@ class Extractor {
           if (n[axis] < 0 || n[axis] >= static_cast<int64_t>(size_)) continue;
           const uint64_t next =
               MortonEncode(static_cast<uint32_t>(n[0]), static_cast<uint32_t>(n[1]), static_cast<uint32_t>(n[2]));
-          if (visited.insert(next).second) queue.push_back(next);
+          if (visited.Insert(next, {})) queue.push_back(next);
         }
       }
     }
@@ -120,15 +184,14 @@ class Extractor {
  private:
   double CornerValue(uint32_t x, uint32_t y, uint32_t z) {
     const uint64_t key = MortonEncode(x, y, z);
-    auto it = values_.find(key);
-    if (it != values_.end()) return it->second;
+    if (const double* cached = values_.Find(key)) return *cached;
     double v;
     if (x == 0 || y == 0 || z == 0 || x == size_ || y == size_ || z == size_) {
       v = iso_ + 1.0;  // the cube's boundary is outside
     } else {
       v = EvaluateImplicitGrid(tree_, solution_, x, y, z, grid_depth_);
     }
-    values_.emplace(key, v);
+    values_.Insert(key, v);
     return v;
   }
 
@@ -137,15 +200,14 @@ class Extractor {
     const int lo = t.edge_corner[edge][0], hi = t.edge_corner[edge][1];
     const uint32_t cx = x + (lo & 1), cy = y + ((lo >> 1) & 1), cz = z + (lo >> 2);
     const uint64_t key = (MortonEncode(cx, cy, cz) << 2) | static_cast<uint64_t>(edge / 4);
-    auto it = edge_vertices_.find(key);
-    if (it != edge_vertices_.end()) return it->second;
+    if (const uint32_t* cached = edge_vertices_.Find(key)) return *cached;
     const double f0 = values[lo], f1 = values[hi];
     const double s = std::clamp((iso_ - f0) / (f1 - f0), 0.0, 1.0);
     Vec3d p(cx, cy, cz);
     p[edge / 4] += s;
     positions_->push_back(p / static_cast<double>(size_));
     const uint32_t index = static_cast<uint32_t>(positions_->size() - 1);
-    edge_vertices_.emplace(key, index);
+    edge_vertices_.Insert(key, index);
     return index;
   }
 
@@ -239,8 +301,8 @@ class Extractor {
   const double iso_;
   std::vector<Vec3d>* positions_;
   std::vector<Face>* faces_;
-  std::unordered_map<uint64_t, double> values_;
-  std::unordered_map<uint64_t, uint32_t> edge_vertices_;
+  FlatKeyMap<double> values_;
+  FlatKeyMap<uint32_t> edge_vertices_;
 };
 
 }  // namespace

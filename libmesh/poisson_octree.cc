@@ -4,6 +4,7 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 
 namespace meshloc::mesh::poisson {
@@ -141,8 +142,7 @@ size_t Octree::MemoryBytes() const {
   size_t bytes = 0;
   for (const auto& l : levels) {
     bytes += l.keys.capacity() * sizeof(uint64_t) + l.first_child.capacity() * sizeof(int32_t) +
-             l.corner_keys.capacity() * sizeof(uint64_t) + l.node_corners.capacity() * sizeof(l.node_corners[0]) +
-             l.corner_nodes.capacity() * sizeof(l.corner_nodes[0]);
+             l.corner_keys.capacity() * sizeof(uint64_t) + l.group_corners.capacity() * sizeof(l.group_corners[0]);
   }
   return bytes;
 }
@@ -201,7 +201,9 @@ Octree BuildOctree(const std::vector<Vec3d>& points,
         size_t{0}, level.keys.size(), [&](size_t n) { level.first_child[n] = next.FindNode(level.keys[n] << 3); });
   }
 
-  // Corners and the two incidence tables.
+  // Corners and the node -> corner table. A sibling group of 8 cells has
+  // the 27 corners of its parent's 3 x 3 x 3 lattice, so generating them per
+  // group keeps the temporary key array at 27/64 of one per node corner.
   for (int d = 0; d <= max_depth; ++d) {
     auto& level = tree.levels[d];
     const size_t num_nodes = level.keys.size();
@@ -210,21 +212,31 @@ Octree BuildOctree(const std::vector<Vec3d>& points,
       MortonDecode(level.keys[n], &x, &y, &z);
       return MortonEncode(x + (i & 1), y + ((i >> 1) & 1), z + (i >> 2));
     };
-    std::vector<uint64_t> corners(num_nodes * 8);
-    tbb::parallel_for(size_t{0}, num_nodes, [&](size_t n) {
-      for (uint32_t i = 0; i < 8; ++i) corners[8 * n + i] = corner_key(n, i);
-    });
+    std::vector<uint64_t> corners;
+    if (d == 0) {
+      for (uint32_t i = 0; i < 8; ++i) corners.push_back(corner_key(0, i));
+    } else {
+      assert(num_nodes % 8 == 0);
+      const size_t num_groups = num_nodes / 8;
+      corners.resize(num_groups * 27);
+      tbb::parallel_for(size_t{0}, num_groups, [&](size_t g) {
+        uint32_t x, y, z;
+        MortonDecode(level.keys[8 * g], &x, &y, &z);
+        for (uint32_t i = 0; i < 27; ++i) {
+          corners[27 * g + i] = MortonEncode(x + i % 3, y + (i / 3) % 3, z + i / 9);
+        }
+      });
+    }
     SortUnique(&corners);
     corners.shrink_to_fit();
     level.corner_keys = std::move(corners);
-    level.node_corners.resize(num_nodes);
-    level.corner_nodes.assign(level.corner_keys.size(), {-1, -1, -1, -1, -1, -1, -1, -1});
-    tbb::parallel_for(size_t{0}, num_nodes, [&](size_t n) {
-      for (uint32_t i = 0; i < 8; ++i) level.node_corners[n][i] = level.FindCorner(corner_key(n, i));
-    });
-    // Each (corner, slot) pair is written by exactly one node: no race.
-    tbb::parallel_for(size_t{0}, num_nodes, [&](size_t n) {
-      for (int i = 0; i < 8; ++i) level.corner_nodes[level.node_corners[n][i]][7 - i] = static_cast<int32_t>(n);
+    level.group_corners.resize((num_nodes + 7) / 8);
+    tbb::parallel_for(size_t{0}, level.group_corners.size(), [&](size_t g) {
+      uint32_t x, y, z;
+      MortonDecode(level.keys[8 * g], &x, &y, &z);
+      for (uint32_t l = 0; l < 27; ++l) {
+        level.group_corners[g][l] = level.FindCorner(MortonEncode(x + l % 3, y + (l / 3) % 3, z + l / 9));
+      }
     });
   }
   return tree;

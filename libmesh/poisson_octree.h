@@ -5,9 +5,14 @@
 // 2^d x 2^d x 2^d grid over the unit cube that the tree holds, sorted by
 // Morton key, so the 8 children of a node are consecutive at depth d+1 and a
 // node keeps just the index of its first child. Every internal node has all 8
-// children. The corners of the nodes of each depth are stored once (sorted
-// Morton keys of their integer grid coordinates in [0, 2^d]) with the node ->
-// corner and corner -> incident node tables the finite elements need.
+// children, so every depth d >= 1 is a sequence of complete sibling groups
+// and node n is child n % 8 of its parent. The corners of the nodes of each
+// depth are stored once (sorted Morton keys of their integer grid
+// coordinates in [0, 2^d]) with the node -> corner table the finite elements
+// need, kept per sibling group (the 27 corners of the group's 3 x 3 x 3
+// lattice: 13.5 indices per node instead of 8 per node and corner); the
+// corner -> node incidence is built per depth by the solver while it solves
+// that depth (it would be the largest table of the tree).
 //
 // Refinement follows the samples (memory proportional to the surface): each
 // sample marks its cell at its own depth (the finest depth at which its cell
@@ -36,11 +41,23 @@ struct OctreeLevel {
   std::vector<uint64_t> keys;         // sorted Morton keys of the cells
   std::vector<int32_t> first_child;   // index into the next level, -1 for a leaf
   std::vector<uint64_t> corner_keys;  // sorted Morton keys of the corners (coords in [0, 2^d])
-  // node_corners[n][i]: corner i (i = bx + 2 by + 4 bz) of node n.
-  std::vector<std::array<int32_t, 8>> node_corners;
-  // corner_nodes[c][b]: the node whose cell is at corner coords - 1 + b
-  // (b = bx + 2 by + 4 bz), -1 where that cell is not in the tree.
-  std::vector<std::array<int32_t, 8>> corner_nodes;
+  // group_corners[g][l]: the corner at lattice position l = lx + 3 ly + 9 lz
+  // (l* in {0, 1, 2}) of the sibling group g (nodes 8g .. 8g+7, the cells
+  // 2 p + {0, 1}^3 of the parent cell p); -1 where there is none (depth 0,
+  // whose single node uses l* in {0, 1}).
+  std::vector<std::array<int32_t, 27>> group_corners;
+
+  // Corner i (i = bx + 2 by + 4 bz) of node n.
+  int32_t NodeCorner(size_t n, int i) const {
+    const int c = static_cast<int>(n & 7);
+    return group_corners[n >> 3]
+                        [((c & 1) + (i & 1)) + 3 * (((c >> 1) & 1) + ((i >> 1) & 1)) + 9 * ((c >> 2) + (i >> 2))];
+  }
+  std::array<int32_t, 8> NodeCorners(size_t n) const {
+    std::array<int32_t, 8> out;
+    for (int i = 0; i < 8; ++i) out[i] = NodeCorner(n, i);
+    return out;
+  }
 
   int32_t FindNode(uint64_t key) const;    // -1 if absent
   int32_t FindCorner(uint64_t key) const;  // -1 if absent

@@ -29,16 +29,12 @@ double DeterministicSum(size_t n, const F& term) {
 }
 
 // 1D integrals of hats of unit spacing at offset o in {-1, 0, 1}:
-// mass  integral phi_0 phi_o, stiffness integral phi_0' phi_o',
-// and integral phi_0' phi_o (the divergence constraint).
+// mass  integral phi_0 phi_o, stiffness integral phi_0' phi_o'.
 double Mass1(int o) {
   return o == 0 ? 2.0 / 3.0 : 1.0 / 6.0;
 }
 double Stiff1(int o) {
   return o == 0 ? 2.0 : -1.0;
-}
-double Div1(int o) {
-  return o == 0 ? 0.0 : (o > 0 ? -0.5 : 0.5);
 }
 
 int StencilIndex(int ox, int oy, int oz) {
@@ -47,11 +43,10 @@ int StencilIndex(int ox, int oy, int oz) {
 
 struct Stencils {
   double stiffness[27];
-  Vec3d divergence[27];
 };
 
 // Integrals over R^3 of the depth-d hats (cell size h): stiffness scales
-// with h, the divergence constraint with h^2.
+// with h.
 Stencils MakeStencils(int depth) {
   Stencils s;
   const double h = std::ldexp(1.0, -depth);
@@ -61,9 +56,6 @@ Stencils MakeStencils(int depth) {
         const int i = StencilIndex(ox, oy, oz);
         s.stiffness[i] = h * (Stiff1(ox) * Mass1(oy) * Mass1(oz) + Mass1(ox) * Stiff1(oy) * Mass1(oz) +
                               Mass1(ox) * Mass1(oy) * Stiff1(oz));
-        s.divergence[i] =
-            h * h *
-            Vec3d(Div1(ox) * Mass1(oy) * Mass1(oz), Mass1(ox) * Div1(oy) * Mass1(oz), Mass1(ox) * Mass1(oy) * Div1(oz));
       }
     }
   }
@@ -96,27 +88,44 @@ std::array<std::array<double, 8>, 8> ElementStiffness(int depth) {
   return k;
 }
 
-// The 27 corners around `corner` (stencil order), -1 where the grid corner
-// is not a corner of any node of the level.
-std::array<int32_t, 27> Neighbors27(const OctreeLevel& level, int32_t corner) {
-  std::array<int32_t, 27> out;
-  out.fill(-1);
-  for (int b = 0; b < 8; ++b) {
-    const int32_t n = level.corner_nodes[corner][b];
-    if (n < 0) continue;
-    for (int i = 0; i < 8; ++i) {
-      const int ox = (b & 1) + (i & 1) - 1, oy = ((b >> 1) & 1) + ((i >> 1) & 1) - 1, oz = (b >> 2) + (i >> 2) - 1;
-      out[StencilIndex(ox, oy, oz)] = level.node_corners[n][i];
+// The divergence matrix of one cell of size h: E[a][b] = integral over the
+// cell of grad phi_a * phi_b, per axis h^2 d(a, b) prod_other m(a, b), with
+// the unit 1D integrals d = +-1/2 (phi_a' = +-1 times integral phi_b = 1/2)
+// and m as in ElementStiffness. Summed over the cells around a corner it is
+// the divergence stencil <grad phi_k, phi_j>; where a sample's normal is
+// splatted, all cells around its corners are nodes (the tree dilates every
+// sample's cell), so the cell-by-cell sum equals the full stencil.
+std::array<std::array<Vec3d, 8>, 8> ElementDivergence(int depth) {
+  const double h = std::ldexp(1.0, -depth);
+  std::array<std::array<Vec3d, 8>, 8> e{};
+  for (int a = 0; a < 8; ++a) {
+    for (int b = 0; b < 8; ++b) {
+      for (int axis = 0; axis < 3; ++axis) {
+        double term = 1.0;
+        for (int o = 0; o < 3; ++o) {
+          const bool same = ((a >> o) & 1) == ((b >> o) & 1);
+          term *= o == axis ? (((a >> o) & 1) ? 0.5 : -0.5) : (same ? 1.0 / 3.0 : 1.0 / 6.0);
+        }
+        e[a][b][axis] = h * h * term;
+      }
     }
   }
-  return out;
+  return e;
 }
 
-bool IsInterior(const OctreeLevel& level, int32_t corner) {
-  for (int b = 0; b < 8; ++b) {
-    if (level.corner_nodes[corner][b] < 0) return false;
+// Calls f(n) for every node of `level`, one cell parity (colour, the low
+// three Morton bits) after the other, the nodes of a colour in parallel:
+// cells of one colour share no corner, so f may add into per-corner arrays
+// without races, and every corner receives its contributions in the same
+// order for any thread count.
+template <typename F>
+void ForEachNodeByColor(const OctreeLevel& level, const F& f) {
+  const size_t n = level.keys.size();
+  for (uint64_t color = 0; color < 8; ++color) {
+    tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+      if ((level.keys[i] & 7) == color) f(i);
+    });
   }
-  return true;
 }
 
 std::array<uint32_t, 3> NodeCell(const OctreeLevel& level, int32_t node) {
@@ -182,7 +191,7 @@ double EvaluateImplicitGrid(
   double f = 0.0;
   for (int i = 0; i < 8; ++i) {
     const double w = ((i & 1) ? t[0] : 1 - t[0]) * ((i & 2) ? t[1] : 1 - t[1]) * ((i & 4) ? t[2] : 1 - t[2]);
-    f += w * solution.values[d][level.node_corners[n][i]];
+    f += w * solution.values[d][level.NodeCorner(n, i)];
   }
   return f;
 }
@@ -194,7 +203,7 @@ double EvaluateImplicit(const Octree& tree, const Solution& solution, const Vec3
   const int32_t n = path[d];
   const auto cell = NodeCell(level, n);
   double f = 0.0;
-  for (int i = 0; i < 8; ++i) f += CornerWeight(p, cell, d, i) * solution.values[d][level.node_corners[n][i]];
+  for (int i = 0; i < 8; ++i) f += CornerWeight(p, cell, d, i) * solution.values[d][level.NodeCorner(n, i)];
   return f;
 }
 
@@ -205,144 +214,181 @@ Solution SolveScreenedPoisson(const Octree& tree,
   const int max_depth = tree.max_depth;
   const size_t num_samples = samples.positions.size();
   reports->clear();
-
-  // The normal field V: each sample's area-weighted normal splatted
-  // trilinearly into the hats of its depth, normalized so that every splat
-  // integrates to the sample's area (a hat integrates to h^3). Serial: a
-  // fixed summation order keeps the result independent of threads.
-  std::vector<std::vector<Vec3d>> field(max_depth + 1);
-  for (int d = 0; d <= max_depth; ++d) field[d].assign(tree.levels[d].corner_keys.size(), Vec3d::Zero());
   double total_area = 0.0;
-  for (size_t s = 0; s < num_samples; ++s) {
-    const int d = samples.depths[s];
-    const auto cell = CellOf(samples.positions[s], d);
-    const int32_t n = tree.levels[d].FindNode(MortonEncode(cell[0], cell[1], cell[2]));
-    assert(n >= 0);
-    const double inv_volume = std::ldexp(1.0, 3 * d);
-    for (int i = 0; i < 8; ++i) {
-      const double w = CornerWeight(samples.positions[s], cell, d, i);
-      field[d][tree.levels[d].node_corners[n][i]] += (w * samples.areas[s] * inv_volume) * samples.normals[s];
-    }
-    total_area += samples.areas[s];
-  }
+  for (size_t s = 0; s < num_samples; ++s) total_area += samples.areas[s];
 
-  // Divergence constraints <grad phi_{d,k}, V>, accumulated from fine to
-  // coarse by restriction (a coarse hat is the sum of the fine hats around
-  // it with weights prod {1/2, 1, 1/2}).
+  // Divergence constraints <grad phi_{d,k}, V>, from fine to coarse. At
+  // each depth the normal field V of the samples splatted there (each
+  // sample's area-weighted normal splatted trilinearly into the hats of its
+  // depth, normalized so that every splat integrates to the sample's area: a
+  // hat integrates to h^3) is integrated cell by cell, and the finer depth's
+  // constraints are added by restriction (a coarse hat is the sum of the
+  // fine hats around it with weights prod {1/2, 1, 1/2}). The field lives
+  // only while its depth is processed. The splat is serial in sample order:
+  // a fixed summation order keeps the result independent of threads.
   std::vector<std::vector<double>> constraints(max_depth + 1);
   for (int d = max_depth; d >= 0; --d) {
     const auto& level = tree.levels[d];
-    const Stencils stencils = MakeStencils(d);
+    std::vector<Vec3d> field(level.corner_keys.size(), Vec3d::Zero());
+    const double inv_volume = std::ldexp(1.0, 3 * d);
+    for (size_t s = 0; s < num_samples; ++s) {
+      if (samples.depths[s] != d) continue;
+      const auto cell = CellOf(samples.positions[s], d);
+      const int32_t n = level.FindNode(MortonEncode(cell[0], cell[1], cell[2]));
+      assert(n >= 0);
+      for (int i = 0; i < 8; ++i) {
+        const double w = CornerWeight(samples.positions[s], cell, d, i);
+        field[level.NodeCorner(n, i)] += (w * samples.areas[s] * inv_volume) * samples.normals[s];
+      }
+    }
     auto& c = constraints[d];
     c.assign(level.corner_keys.size(), 0.0);
-    tbb::parallel_for(size_t{0}, c.size(), [&](size_t k) {
-      const auto nbr = Neighbors27(level, static_cast<int32_t>(k));
-      double sum = 0.0;
-      for (int s = 0; s < 27; ++s) {
-        if (nbr[s] >= 0) sum += stencils.divergence[s].dot(field[d][nbr[s]]);
+    const auto divergence = ElementDivergence(d);
+    ForEachNodeByColor(level, [&](size_t n) {
+      const auto corners = level.NodeCorners(n);
+      for (int a = 0; a < 8; ++a) {
+        double sum = 0.0;
+        for (int b = 0; b < 8; ++b) sum += divergence[a][b].dot(field[corners[b]]);
+        c[corners[a]] += sum;
       }
-      if (d < max_depth) {
-        const auto& fine = tree.levels[d + 1];
-        uint32_t x, y, z;
-        MortonDecode(level.corner_keys[k], &x, &y, &z);
-        for (int oz = -1; oz <= 1; ++oz) {
-          for (int oy = -1; oy <= 1; ++oy) {
-            for (int ox = -1; ox <= 1; ++ox) {
-              const int64_t fx = 2 * int64_t{x} + ox, fy = 2 * int64_t{y} + oy, fz = 2 * int64_t{z} + oz;
-              if (fx < 0 || fy < 0 || fz < 0) continue;
-              const int32_t j = fine.FindCorner(
-                  MortonEncode(static_cast<uint32_t>(fx), static_cast<uint32_t>(fy), static_cast<uint32_t>(fz)));
-              if (j < 0) continue;
-              const double w = (ox == 0 ? 1.0 : 0.5) * (oy == 0 ? 1.0 : 0.5) * (oz == 0 ? 1.0 : 0.5);
-              sum += w * constraints[d + 1][j];
-            }
+    });
+    std::vector<Vec3d>().swap(field);
+    if (d == max_depth) continue;
+    const auto& fine = tree.levels[d + 1];
+    tbb::parallel_for(size_t{0}, c.size(), [&](size_t k) {
+      uint32_t x, y, z;
+      MortonDecode(level.corner_keys[k], &x, &y, &z);
+      double sum = 0.0;
+      for (int oz = -1; oz <= 1; ++oz) {
+        for (int oy = -1; oy <= 1; ++oy) {
+          for (int ox = -1; ox <= 1; ++ox) {
+            const int64_t fx = 2 * int64_t{x} + ox, fy = 2 * int64_t{y} + oy, fz = 2 * int64_t{z} + oz;
+            if (fx < 0 || fy < 0 || fz < 0) continue;
+            const int32_t j = fine.FindCorner(
+                MortonEncode(static_cast<uint32_t>(fx), static_cast<uint32_t>(fy), static_cast<uint32_t>(fz)));
+            if (j < 0) continue;
+            const double w = (ox == 0 ? 1.0 : 0.5) * (oy == 0 ? 1.0 : 0.5) * (oz == 0 ? 1.0 : 0.5);
+            sum += w * constraints[d + 1][j];
           }
         }
       }
-      c[k] = sum;
+      c[k] += sum;
     });
-    std::vector<Vec3d>().swap(field[d]);
   }
 
-  // Screening samples aggregated per node and depth (weighted centroids, as
-  // PoissonRecon does): weight alpha * 2^d * (A / N) * count.
-  std::vector<std::vector<double>> screen_weight(max_depth + 1);
-  std::vector<std::vector<Vec3d>> screen_position(max_depth + 1);
-  for (int d = 0; d <= max_depth; ++d) {
-    screen_weight[d].assign(tree.levels[d].keys.size(), 0.0);
-    screen_position[d].assign(tree.levels[d].keys.size(), Vec3d::Zero());
-  }
-  if (options.point_weight > 0.0) {
-    std::array<int32_t, kMaxDepth + 1> path;
-    for (size_t s = 0; s < num_samples; ++s) {
-      const int leaf = tree.Descend(samples.positions[s], &path);
-      for (int d = 0; d <= leaf; ++d) {
-        screen_weight[d][path[d]] += 1.0;
-        screen_position[d][path[d]] += samples.positions[s];
-      }
-    }
-    for (int d = 0; d <= max_depth; ++d) {
-      const double scale = options.point_weight * std::ldexp(1.0, d) * total_area / std::max<size_t>(num_samples, 1);
-      for (size_t n = 0; n < screen_weight[d].size(); ++n) {
-        if (screen_weight[d][n] > 0.0) {
-          screen_position[d][n] /= screen_weight[d][n];
-          screen_weight[d][n] *= scale;
-        }
-      }
-    }
-  }
+  // The node of every sample at the current depth (-1 once its leaf is
+  // shallower), advanced one depth per level of the solve.
+  std::vector<int32_t> sample_node(num_samples, 0);
 
   Solution solution;
   solution.values.resize(max_depth + 1);
   for (int d = 0; d <= max_depth; ++d) {
     const auto& level = tree.levels[d];
     const size_t num_corners = level.corner_keys.size();
+    const size_t num_nodes = level.keys.size();
     const Stencils stencils = MakeStencils(d);
     LevelReport report;
     report.depth = d;
-    report.nodes = level.keys.size();
+    report.nodes = num_nodes;
     report.corners = num_corners;
+    if (d > 0) {
+      const auto& parent = tree.levels[d - 1];
+      tbb::parallel_for(size_t{0}, num_samples, [&](size_t s) {
+        const int32_t p = sample_node[s];
+        const int32_t child = p < 0 ? -1 : parent.first_child[p];
+        if (child < 0) {
+          sample_node[s] = -1;
+          return;
+        }
+        const auto cell = CellOf(samples.positions[s], d);
+        sample_node[s] = child + static_cast<int32_t>((cell[0] & 1u) | ((cell[1] & 1u) << 1) | ((cell[2] & 1u) << 2));
+      });
+    }
 
     std::vector<double> coarse =
         d == 0 ? std::vector<double>(num_corners, 0.0) : Prolong(tree.levels[d - 1], solution.values[d - 1], level);
 
-    std::vector<int32_t> active;
-    for (size_t k = 0; k < num_corners; ++k) {
-      if (IsInterior(level, static_cast<int32_t>(k))) active.push_back(static_cast<int32_t>(k));
+    // Unknowns: the interior corners (all 8 incident cells are nodes), in
+    // corner order, and their incident nodes (incident[a][b]: the node at
+    // corner - 1 + b, b = bx + 2 by + 4 bz), built for this depth only.
+    std::vector<int32_t> active, active_index(num_corners, -1);
+    {
+      std::vector<uint8_t> incident_count(num_corners, 0);
+      for (size_t n = 0; n < num_nodes; ++n) {
+        for (int i = 0; i < 8; ++i) ++incident_count[level.NodeCorner(n, i)];
+      }
+      for (size_t k = 0; k < num_corners; ++k) {
+        if (incident_count[k] == 8) {
+          active_index[k] = static_cast<int32_t>(active.size());
+          active.push_back(static_cast<int32_t>(k));
+        }
+      }
     }
     const size_t na = active.size();
     report.unknowns = na;
+    std::vector<std::array<int32_t, 8>> incident(na);
+    tbb::parallel_for(size_t{0}, num_nodes, [&](size_t n) {
+      for (int i = 0; i < 8; ++i) {
+        const int32_t a = active_index[level.NodeCorner(n, i)];
+        if (a >= 0) incident[a][7 - i] = static_cast<int32_t>(n);
+      }
+    });
+    std::vector<int32_t>().swap(active_index);
     const auto element = ElementStiffness(d);
     // (K x)_k, summed over the 8 cells around the interior corner k.
     auto stiffness_term = [&](size_t a, const std::vector<double>& x) {
       double y = 0.0;
       for (int b = 0; b < 8; ++b) {
-        const auto& corners = level.node_corners[level.corner_nodes[active[a]][b]];
+        const auto corners = level.NodeCorners(incident[a][b]);
         const auto& row = element[7 - b];
         for (int i = 0; i < 8; ++i) y += row[i] * x[corners[i]];
       }
       return y;
     };
 
-    // Screened nodes and the trilinear weights of their centroids.
+    // Screening samples aggregated per node (weighted centroids, as
+    // PoissonRecon does): weight alpha * 2^d * (A / N) * count, at the
+    // centroid of the samples in the node (summed in sample order). Only
+    // the nodes holding samples are stored.
     std::vector<int32_t> screened;
-    for (size_t n = 0; n < level.keys.size(); ++n) {
-      if (screen_weight[d][n] > 0.0) screened.push_back(static_cast<int32_t>(n));
-    }
-    std::vector<int32_t> screened_index(level.keys.size(), -1);
-    std::vector<std::array<double, 8>> screen_phi(screened.size());
-    for (size_t m = 0; m < screened.size(); ++m) {
-      const int32_t n = screened[m];
-      screened_index[n] = static_cast<int32_t>(m);
-      const auto cell = NodeCell(level, n);
-      for (int i = 0; i < 8; ++i) screen_phi[m][i] = CornerWeight(screen_position[d][n], cell, d, i);
+    std::vector<double> screen_weight;
+    std::vector<std::array<double, 8>> screen_phi;
+    std::vector<int32_t> screened_index(num_nodes, -1);
+    if (options.point_weight > 0.0) {
+      std::vector<uint64_t> by_node;
+      by_node.reserve(num_samples);
+      for (size_t s = 0; s < num_samples; ++s) {
+        if (sample_node[s] >= 0)
+          by_node.push_back((static_cast<uint64_t>(static_cast<uint32_t>(sample_node[s])) << 32) | s);
+      }
+      std::sort(by_node.begin(), by_node.end());
+      const double scale = options.point_weight * std::ldexp(1.0, d) * total_area / std::max<size_t>(num_samples, 1);
+      for (size_t begin = 0; begin < by_node.size();) {
+        const int32_t n = static_cast<int32_t>(by_node[begin] >> 32);
+        size_t end = begin;
+        Vec3d sum = Vec3d::Zero();
+        double count = 0.0;
+        for (; end < by_node.size() && static_cast<int32_t>(by_node[end] >> 32) == n; ++end) {
+          sum += samples.positions[by_node[end] & 0xffffffffu];
+          count += 1.0;
+        }
+        screened_index[n] = static_cast<int32_t>(screened.size());
+        screened.push_back(n);
+        screen_weight.push_back(count * scale);
+        const Vec3d centroid = sum / count;
+        const auto cell = NodeCell(level, n);
+        std::array<double, 8> phi;
+        for (int i = 0; i < 8; ++i) phi[i] = CornerWeight(centroid, cell, d, i);
+        screen_phi.push_back(phi);
+        begin = end;
+      }
     }
     // value_at_nodes[m] = sum_i x[corner i] phi_i(centroid m).
     auto node_values = [&](const std::vector<double>& x, std::vector<double>* out) {
       out->resize(screened.size());
       tbb::parallel_for(size_t{0}, screened.size(), [&](size_t m) {
         double v = 0.0;
-        for (int i = 0; i < 8; ++i) v += x[level.node_corners[screened[m]][i]] * screen_phi[m][i];
+        for (int i = 0; i < 8; ++i) v += x[level.NodeCorner(screened[m], i)] * screen_phi[m][i];
         (*out)[m] = v;
       });
     };
@@ -351,43 +397,43 @@ Solution SolveScreenedPoisson(const Octree& tree,
     auto screen_term = [&](size_t a, const std::vector<double>& values) {
       double sum = 0.0;
       for (int b = 0; b < 8; ++b) {
-        const int32_t n = level.corner_nodes[active[a]][b];
-        const int32_t m = screened_index[n];
+        const int32_t m = screened_index[incident[a][b]];
         if (m < 0) continue;
-        sum += screen_weight[d][n] * screen_phi[m][7 - b] * values[m];
+        sum += screen_weight[m] * screen_phi[m][7 - b] * values[m];
       }
       return sum;
     };
 
+    // r = b - A coarse, the right-hand side of the correction.
     std::vector<double> coarse_at_nodes;
     node_values(coarse, &coarse_at_nodes);
-    std::vector<double> rhs(na), diagonal(na);
+    std::vector<double> r(na), diagonal(na);
     tbb::parallel_for(size_t{0}, na, [&](size_t a) {
       double b = constraints[d][active[a]];
       b -= stiffness_term(a, coarse);
       b -= screen_term(a, coarse_at_nodes);
-      rhs[a] = b;
+      r[a] = b;
       double diag = stencils.stiffness[13];
       for (int bb = 0; bb < 8; ++bb) {
-        const int32_t n = level.corner_nodes[active[a]][bb];
-        const int32_t m = screened_index[n];
-        if (m >= 0) diag += screen_weight[d][n] * screen_phi[m][7 - bb] * screen_phi[m][7 - bb];
+        const int32_t m = screened_index[incident[a][bb]];
+        if (m >= 0) diag += screen_weight[m] * screen_phi[m][7 - bb] * screen_phi[m][7 - bb];
       }
       diagonal[a] = diag;
     });
     std::vector<double>().swap(constraints[d]);
+    std::vector<double>().swap(coarse_at_nodes);
 
-    // Jacobi-preconditioned conjugate gradients on (K + S) x = rhs. Vectors
-    // that feed the matrix-vector product live on all corners (zero on the
-    // non-interior ones).
-    std::vector<double> x(num_corners, 0.0), p(num_corners, 0.0);
-    std::vector<double> r = rhs, z(na), ap(na), p_at_nodes;
+    // Jacobi-preconditioned conjugate gradients on (K + S) x = r. The
+    // search direction feeds the matrix-vector product, so it lives on all
+    // corners (zero on the non-interior ones); the rest on the unknowns.
+    std::vector<double> x(na, 0.0), p(num_corners, 0.0);
+    std::vector<double> z(na), ap(na), p_at_nodes;
     auto multiply = [&](const std::vector<double>& in, std::vector<double>* out) {
       node_values(in, &p_at_nodes);
       tbb::parallel_for(
           size_t{0}, na, [&](size_t a) { (*out)[a] = stiffness_term(a, in) + screen_term(a, p_at_nodes); });
     };
-    const double b_norm = std::sqrt(DeterministicSum(na, [&](size_t a) { return rhs[a] * rhs[a]; }));
+    const double b_norm = std::sqrt(DeterministicSum(na, [&](size_t a) { return r[a] * r[a]; }));
     report.initial_residual = b_norm;
     report.final_residual = b_norm;
     const int max_iterations = d <= options.full_depth ? options.coarse_iterations : options.max_iterations;
@@ -405,7 +451,7 @@ Solution SolveScreenedPoisson(const Octree& tree,
         if (!(pap > 0.0)) break;
         const double alpha = rz / pap;
         tbb::parallel_for(size_t{0}, na, [&](size_t a) {
-          x[active[a]] += alpha * p[active[a]];
+          x[a] += alpha * p[active[a]];
           r[a] -= alpha * ap[a];
           z[a] = r[a] / diagonal[a];
         });
@@ -419,7 +465,7 @@ Solution SolveScreenedPoisson(const Octree& tree,
       report.iterations = it;
       report.final_residual = r_norm;
     }
-    for (size_t k = 0; k < num_corners; ++k) coarse[k] += x[k];
+    for (size_t a = 0; a < na; ++a) coarse[active[a]] += x[a];
     solution.values[d] = std::move(coarse);
     reports->push_back(report);
   }

@@ -15,7 +15,7 @@ meshloc_add_test(ml_features_tool_test SOURCES ml_features_test.cc LIBS meshloc:
 add_dependencies(ml_features_tool_test ml-features ml-match ml-retrieve)
 meshloc_add_test(ml_texture_tool_test SOURCES ml_texture_test.cc LIBS meshloc::render)
 add_dependencies(ml_texture_tool_test ml-texture)
-meshloc_add_test(ml_poisson_tool_test SOURCES ml_poisson_test.cc LIBS meshloc::mesh)
+meshloc_add_test(ml_poisson_tool_test SOURCES ml_poisson_test.cc ml_poisson_normals_test.cc LIBS meshloc::mesh)
 add_dependencies(ml_poisson_tool_test ml-poisson)
 meshloc_add_test(ml_synth_tool_test SOURCES ml_synth_test.cc LIBS meshloc::mesh)
 add_dependencies(ml_synth_tool_test ml-synth)
