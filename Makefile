@@ -28,7 +28,7 @@ FORMAT_FILES = $(shell git ls-files -- $(addsuffix /*.h,$(SOURCE_DIRS)) $(addsuf
 # the DAG is read).
 DATASET ?= synth
 WORK_ROOT ?= work
-PIPELINE_GOALS := dataset meshes renders features localize eval report ablation experiments
+PIPELINE_GOALS := dataset meshes renders features localize eval report ablation experiments timings headline
 ifneq ($(filter $(PIPELINE_GOALS) results/% $(WORK_ROOT)/% data/%,$(MAKECMDGOALS)),)
 include pipelines/pipeline.mk
 endif
@@ -46,16 +46,18 @@ help:
 	@echo "  make clean         remove $(BUILD_DIR)/"
 	@echo ""
 	@echo "experiment pipeline (pipelines/, DATASET=$(DATASET): pipelines/configs/$(DATASET).mk; outputs under $(WORK_ROOT)/$(DATASET)/):"
-	@echo "  make demo          build, synthesize the default dataset and run the whole grid, then print the tables"
+	@echo "  make demo          build, synthesize the default dataset, run the demo grid (< 15 min on 2 cores), print times and Table 2"
 	@echo "  make dataset       the dataset: ml-synth for synthetic configs, else ml-data verify of the imported layout"
-	@echo "  make meshes        the mesh variants: Poisson per depth, the compact mesh, AO copies"
+	@echo "  make meshes        the mesh variants: Poisson per depth, the compact mesh, its textured copy, AO copies"
 	@echo "  make renders       depth maps and styled renderings of every database image (the render cache)"
 	@echo "  make features      features of queries, photos and renderings; retrieval pairs"
 	@echo "  make localize      every experiment of the grid (results/*.txt + per-query JSON logs)"
 	@echo "  make eval          recall of every experiment per query condition"
-	@echo "  make report        the paper-style tables in $(WORK_ROOT)/report/ (Markdown + CSV)"
-	@echo "  make ablation      the full grid: everything up to the report"
+	@echo "  make report        the paper's Tables 1-4 in $(WORK_ROOT)/report/ (Markdown + CSV) and plots (PNG, gnuplot)"
+	@echo "  make ablation      the full grid: everything up to the report (GRID=demo: the demo's smaller grid)"
 	@echo "  make experiments   list the experiments of the grid; make results/<experiment> runs one and prints it"
+	@echo "  make timings       per-stage wall and CPU times of the tool runs logged in $(WORK_ROOT)/$(DATASET)/timings.log"
+	@echo "  make headline      where the report is, and its headline table"
 
 deps:
 	@bash scripts/install_deps.sh
@@ -97,9 +99,20 @@ install: build
 clean:
 	rm -rf $(BUILD_DIR)
 
-# Builds the tools, then runs the whole grid on the default synthetic dataset
-# (a second `make demo` rebuilds nothing and reruns nothing).
+# Builds the tools, then runs the demo grid (pipelines/configs/synth.mk,
+# GRID=demo) on the default synthetic dataset with DEMO_JOBS jobs of
+# DEMO_THREADS threads, and prints the per-stage times, where the report is
+# and its headline table. A second `make demo` rebuilds and reruns nothing.
+DEMO_JOBS ?= 2
+DEMO_THREADS ?= 2
 demo: deps
-	$(MAKE) build
-	$(MAKE) DATASET=synth ablation
-	@cat $(WORK_ROOT)/report/synth_table2.md $(WORK_ROOT)/report/synth_table4.md
+	@mkdir -p $(WORK_ROOT)/synth; start=$$(date +%s); $(MAKE) --no-print-directory build && \
+	  echo "demo: build $$(( $$(date +%s) - start )) s" > $(WORK_ROOT)/synth/demo_time.txt
+	@rm -f $(WORK_ROOT)/synth/timings.log
+	@start=$$(date +%s); \
+	  $(MAKE) --no-print-directory DATASET=synth GRID=demo THREADS=$(DEMO_THREADS) -j$(DEMO_JOBS) ablation && \
+	  echo "demo: grid $$(( $$(date +%s) - start )) s (-j$(DEMO_JOBS), THREADS=$(DEMO_THREADS))" >> $(WORK_ROOT)/synth/demo_time.txt
+	@echo; echo "== stage times (work/synth/timings.log)"
+	@$(MAKE) --no-print-directory DATASET=synth GRID=demo timings
+	@echo; $(MAKE) --no-print-directory DATASET=synth GRID=demo headline
+	@echo; cat $(WORK_ROOT)/synth/demo_time.txt

@@ -15,6 +15,7 @@ add_library(meshloc_loc STATIC
   pose_refinement.cc
   position_averaging.cc
   report.cc
+  report_plot.cc
   retrieval.cc
   sfm_baseline.cc
   sift.cc

@@ -14,6 +14,23 @@ REPORT_DIR := $(WORK_ROOT)/report
 BIN := $(abspath $(BUILD_DIR))/bin
 THREADS ?= $(shell nproc)
 
+# Every tool run goes through stage_time.sh, which appends "tool target
+# wall_s cpu_s status" to TIMINGS_LOG (`make timings` sums it per stage). The
+# log is a record, not a target: nothing depends on it, and it is the only
+# file of the work tree that holds wall times besides the tools' own JSON
+# reports (meshes/*.json, renders/*/report.json, sfm/report.json) and Table 1.
+TIMINGS_LOG := $(W)/timings.log
+RUN = bash pipelines/stage_time.sh run $(TIMINGS_LOG) $@
+
+# The render styles of mesh $(1): STYLES_<mesh> when the config sets it (an
+# empty list: depth only, for meshes that only lift real photos), else
+# STYLES_DEFAULT.
+styles_of = $(if $(filter undefined,$(origin STYLES_$(1))),$(STYLES_DEFAULT),$(STYLES_$(1)))
+
+# The report's file names: $(REPORT_DIR)/$(REPORT_NAME)_table<N>.md. A config
+# with several grids (synth.mk: GRID=demo) names each grid's report.
+REPORT_NAME ?= $(DATASET)
+
 # A failed recipe removes its target, so nothing half-made passes as done.
 .DELETE_ON_ERROR:
 

@@ -7,12 +7,12 @@
 ifneq ($(SYNTH_PRESET),)
 DATASET_STAMP := $(DATA)/dataset.json
 $(DATASET_STAMP): $(BIN)/ml-synth $(call stage_options,synth,$(SYNTH_PRESET) $(SYNTH_SEED) $(SYNTH_OPTIONS))
-	$(BIN)/ml-synth --preset $(SYNTH_PRESET) --seed $(SYNTH_SEED) $(SYNTH_OPTIONS) --threads $(THREADS) --quiet --out $(DATA)
+	$(RUN) $(BIN)/ml-synth --preset $(SYNTH_PRESET) --seed $(SYNTH_SEED) $(SYNTH_OPTIONS) --threads $(THREADS) --quiet --out $(DATA)
 else
 DATASET_STAMP := $(W)/dataset.verified
 $(DATASET_STAMP): $(BIN)/ml-data $(MANIFEST)
 	@mkdir -p $(@D)
-	$(BIN)/ml-data verify --manifest $(MANIFEST) --root $(DATA) --fix-hints
+	$(RUN) $(BIN)/ml-data verify --manifest $(MANIFEST) --root $(DATA) --fix-hints
 	@date -u +%FT%TZ > $@.tmp && mv $@.tmp $@
 endif
 

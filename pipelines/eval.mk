@@ -5,7 +5,7 @@
 EVAL_OPTIONS_FILE := $(call stage_options,eval,$(THRESHOLDS))
 $(W)/eval/%.json: $(W)/results/%.txt $(W)/conditions.txt $(BIN)/ml-eval $(EVAL_OPTIONS_FILE)
 	@mkdir -p $(@D)
-	$(BIN)/ml-eval --results $< --ground_truth $(DATA)/queries_gt.txt --by $(W)/conditions.txt \
+	$(RUN) $(BIN)/ml-eval --results $< --ground_truth $(DATA)/queries_gt.txt --by $(W)/conditions.txt \
 	  --thresholds $(THRESHOLDS) --quiet --output $(@:.json=) > /dev/null
 
 EVAL_TARGETS := $(foreach e,$(EXPERIMENTS),$(W)/eval/$(e).json)

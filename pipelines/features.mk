@@ -11,12 +11,12 @@ feature_file = $(F)/$(1).h5
 
 $(F)/query.h5: $(DATASET_STAMP) $(BIN)/ml-features $(FEATURE_OPTIONS_FILE)
 	@mkdir -p $(@D)
-	$(BIN)/ml-features --images $(DATA)/images --queries $(DATA)/queries.txt $(FEATURE_OPTIONS) \
+	$(RUN) $(BIN)/ml-features --images $(DATA)/images --queries $(DATA)/queries.txt $(FEATURE_OPTIONS) \
 	  --threads $(THREADS) --quiet --output $@
 
 $(F)/photo.h5: $(DATASET_STAMP) $(BIN)/ml-features $(FEATURE_OPTIONS_FILE)
 	@mkdir -p $(@D)
-	$(BIN)/ml-features --images $(DATA)/images --model $(DATA)/sparse $(FEATURE_OPTIONS) \
+	$(RUN) $(BIN)/ml-features --images $(DATA)/images --model $(DATA)/sparse $(FEATURE_OPTIONS) \
 	  --threads $(THREADS) --quiet --output $@
 
 # Renderings are named <image name>.<style>.png inside their render folder;
@@ -24,7 +24,7 @@ $(F)/photo.h5: $(DATASET_STAMP) $(BIN)/ml-features $(FEATURE_OPTIONS_FILE)
 define render_features_rule
 $(F)/$(1)_$(2).h5: $(call render_dir,$(1),$(2))/manifest.json $(BIN)/ml-features $(FEATURE_OPTIONS_FILE)
 	@mkdir -p $$(@D)
-	$(BIN)/ml-features --images $(call render_dir,$(1),$(2)) --image_suffix .$(2).png --model $(DATA)/sparse \
+	$$(RUN) $(BIN)/ml-features --images $(call render_dir,$(1),$(2)) --image_suffix .$(2).png --model $(DATA)/sparse \
 	  $(FEATURE_OPTIONS) --threads $(THREADS) --quiet --output $$@
 endef
 $(foreach m,$(MESHES),$(foreach s,$(call styles_of,$(m)),$(eval $(call render_features_rule,$(m),$(s)))))
@@ -43,7 +43,7 @@ PAIRS_FILE := $(W)/pairs/top$(TOP_K).txt
 PAIRS_DEP := $(PAIRS_FILE)
 $(PAIRS_FILE): $(F)/photo.h5 $(F)/query.h5 $(BIN)/ml-retrieve $(call stage_options,retrieve,$(TOP_K) $(RETRIEVE_OPTIONS))
 	@mkdir -p $(@D)
-	$(BIN)/ml-retrieve --db_features $(F)/photo.h5 --query_features $(F)/query.h5 --num $(TOP_K) $(RETRIEVE_OPTIONS) \
+	$(RUN) $(BIN)/ml-retrieve --db_features $(F)/photo.h5 --query_features $(F)/query.h5 --num $(TOP_K) $(RETRIEVE_OPTIONS) \
 	  --threads $(THREADS) --quiet --output $@
 endif
 
@@ -52,7 +52,7 @@ MATCH_OPTIONS_FILE := $(call stage_options,match,$(MATCH_OPTIONS))
 define match_rule
 $(W)/matches/$(FEATURE)/$(1).h5: $(PAIRS_DEP) $(F)/query.h5 $(F)/$(1).h5 $(BIN)/ml-match $(MATCH_OPTIONS_FILE)
 	@mkdir -p $$(@D)
-	$(BIN)/ml-match --pairs $(PAIRS_FILE) --features0 $(F)/query.h5 --features1 $(F)/$(1).h5 $(MATCH_OPTIONS) \
+	$$(RUN) $(BIN)/ml-match --pairs $(PAIRS_FILE) --features0 $(F)/query.h5 --features1 $(F)/$(1).h5 $(MATCH_OPTIONS) \
 	  --threads $(THREADS) --quiet --output $$@
 endef
 $(foreach src,$(DB_SOURCES),$(eval $(call match_rule,$(src))))

@@ -24,7 +24,7 @@ $(W)/results/$(1)_$(2)_$(FEATURE)_$(3).txt: $(W)/matches/$(FEATURE)/$(call db_so
     $(F)/query.h5 $(F)/$(call db_source,$(1),$(2)).h5 $(PAIRS_DEP) $(call lifting_deps,$(1)) \
     $(BIN)/ml-localize $(LOCALIZE_OPTIONS_FILE)
 	@mkdir -p $$(@D)
-	$(BIN)/ml-localize --queries $(DATA)/queries.txt --pairs $(PAIRS_FILE) \
+	$$(RUN) $(BIN)/ml-localize --queries $(DATA)/queries.txt --pairs $(PAIRS_FILE) \
 	  --query_features $(F)/query.h5 --db_features $(F)/$(call db_source,$(1),$(2)).h5 \
 	  --matches $(W)/matches/$(FEATURE)/$(call db_source,$(1),$(2)).h5 \
 	  $(call lifting_flags,$(1)) $(call strategy_flags,$(3)) $(LOCALIZE_OPTIONS) \
@@ -35,15 +35,19 @@ endef
 # with the known poses (ml-sfm).
 $(W)/sfm/report.json: $(F)/photo.h5 $(DATASET_STAMP) $(BIN)/ml-sfm $(call stage_options,sfm,$(SFM_OPTIONS))
 	@mkdir -p $(W)
-	$(BIN)/ml-sfm --model $(DATA)/sparse --features $(F)/photo.h5 --images $(DATA)/images $(SFM_OPTIONS) \
+	$(RUN) $(BIN)/ml-sfm --model $(DATA)/sparse --features $(F)/photo.h5 --images $(DATA)/images $(SFM_OPTIONS) \
 	  --threads $(THREADS) --quiet --output $(W)/sfm
 
-# The grid: Table 2 (strategies, real photos, depth of TABLE2_MESH) and
-# Table 4 (photos and every rendering style of every mesh, TABLE4_STRATEGY).
+# The grid: Table 2 (strategies, real photos, depth of TABLE2_MESH), Table 3
+# (real photos lifted with the depth of each of TABLE3_MESHES, the level of
+# detail, with TABLE3_STRATEGY) and Table 4 (the real photos and every
+# rendering style of every mesh that has styles, TABLE4_STRATEGY).
 TABLE2_EXPERIMENTS := $(foreach s,$(TABLE2_STRATEGIES),$(TABLE2_MESH)_photo_$(FEATURE)_$(s)) \
   $(if $(TABLE2_SFM_STRATEGY),sfm_photo_$(FEATURE)_$(TABLE2_SFM_STRATEGY))
-TABLE4_EXPERIMENTS := $(foreach m,$(MESHES),$(foreach src,photo $(call styles_of,$(m)),$(m)_$(src)_$(FEATURE)_$(TABLE4_STRATEGY)))
-EXPERIMENTS := $(sort $(TABLE2_EXPERIMENTS) $(TABLE4_EXPERIMENTS))
+TABLE3_EXPERIMENTS := $(foreach m,$(TABLE3_MESHES),$(m)_photo_$(FEATURE)_$(TABLE3_STRATEGY))
+TABLE4_MESHES := $(foreach m,$(MESHES),$(if $(call styles_of,$(m)),$(m)))
+TABLE4_EXPERIMENTS := $(foreach m,$(TABLE4_MESHES),$(foreach src,photo $(call styles_of,$(m)),$(m)_$(src)_$(FEATURE)_$(TABLE4_STRATEGY)))
+EXPERIMENTS := $(sort $(TABLE2_EXPERIMENTS) $(TABLE3_EXPERIMENTS) $(TABLE4_EXPERIMENTS))
 
 # Mesh names and styles contain no '_', so an experiment name splits back
 # into mesh, source, feature and strategy.

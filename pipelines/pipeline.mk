@@ -14,7 +14,7 @@ include pipelines/localize.mk
 include pipelines/eval.mk
 include pipelines/report.mk
 
-.PHONY: dataset meshes renders features localize eval report ablation experiments
+.PHONY: dataset meshes renders features localize eval report ablation experiments timings headline
 dataset: $(DATASET_STAMP)
 meshes: $(MESH_TARGETS)
 renders: $(RENDER_TARGETS)
@@ -25,3 +25,11 @@ report: $(REPORT_TARGETS)
 ablation: report
 experiments:
 	@printf '%s\n' $(EXPERIMENTS)
+# Per-stage wall and CPU times of every tool run logged in this work tree.
+timings:
+	@bash pipelines/stage_time.sh summary $(TIMINGS_LOG)
+# Where the report is, and its headline table.
+headline: $(HEADLINE_TABLE)
+	@echo "report: $(REPORT_TARGETS:.md=.{md,csv}) and the plots $(R)_*.png"
+	@echo
+	@cat $(HEADLINE_TABLE)

@@ -3,7 +3,6 @@
 # ml-render's manifest (the folder's "done" file: it lists every product with
 # its input key and file hash).
 
-styles_of = $(or $(STYLES_$(1)),$(STYLES_DEFAULT))
 render_dir = $(W)/renders/$(1)/$(2)_$(MAX_SIDE)
 RENDER_OPTIONS_FILE := $(call stage_options,render,$(MAX_SIDE) $(RENDER_OPTIONS))
 
@@ -12,10 +11,11 @@ define render_rule
 $(call render_dir,$(1),$(2))/manifest.json: \
     $(if $(filter ao,$(2)),$(W)/meshes/$(1).ao.ply,$(call mesh_dep,$(1))) $(DATASET_STAMP) $(BIN)/ml-render \
     $(RENDER_OPTIONS_FILE)
-	$(BIN)/ml-render --mesh $(if $(filter ao,$(2)),$(W)/meshes/$(1).ao.ply,$(call mesh_file,$(1))) \
+	$$(RUN) $(BIN)/ml-render --mesh $(if $(filter ao,$(2)),$(W)/meshes/$(1).ao.ply,$(call mesh_file,$(1))) \
 	  --model $(DATA)/sparse --styles $(2) --max_side $(MAX_SIDE) $(RENDER_OPTIONS) --threads $(THREADS) --quiet \
 	  --output $$(@D)
 endef
-$(foreach m,$(MESHES),$(foreach s,depth $(call styles_of,$(m)),$(eval $(call render_rule,$(m),$(s)))))
+render_styles_of = depth $(call styles_of,$(1))
+$(foreach m,$(MESHES),$(foreach s,$(call render_styles_of,$(m)),$(eval $(call render_rule,$(m),$(s)))))
 
-RENDER_TARGETS := $(foreach m,$(MESHES),$(foreach s,depth $(call styles_of,$(m)),$(call render_dir,$(m),$(s))/manifest.json))
+RENDER_TARGETS := $(foreach m,$(MESHES),$(foreach s,$(call render_styles_of,$(m)),$(call render_dir,$(m),$(s))/manifest.json))

@@ -22,6 +22,8 @@ packages=(
   libmeshoptimizer-dev libboost-graph-dev
   # the SfM baseline writes COLMAP's database (libloc/sfm_baseline.cc)
   libsqlite3-dev
+  # the report's plots (pipelines/report.mk: PNG through gnuplot's cairo terminal)
+  gnuplot-nox
   # OpenImageIO's CMake package lists /usr/include/opencv4 among its include
   # folders, so OpenCV's headers must exist even before libloc uses
   # features2d / calib3d.

@@ -22,7 +22,12 @@ POISSON_OPTIONS := --trim 7 --point_weight 1 --samples_per_node 1.5 --color 32
 # The compact variant (AC13-C analogue): the coarsest Poisson mesh simplified.
 COMPACT_BASE := p9
 COMPACT_OPTIONS := --ratio 0.1 --preserve_boundary
-MESHES := gt $(addprefix p,$(POISSON_DEPTHS)) $(COMPACT_BASE)c
+# The textured compact variant (the paper's textured AC13-C): p9c textured
+# from the database photos (ml-texture may refine the faces it textures, so
+# it has depth maps of its own).
+TEXTURED_BASE := p9c
+TEXTURE_OPTIONS := --max_texture_size 4096
+MESHES := gt $(addprefix p,$(POISSON_DEPTHS)) $(COMPACT_BASE)c $(TEXTURED_BASE)t
 MESH_FILE_gt := $(DATA)/gt/scene.ply
 AO_OPTIONS := --rays 32
 
@@ -32,6 +37,7 @@ RENDER_OPTIONS := --spp 4
 # Styles per mesh; textured needs wedge UVs (the ground truth).
 STYLES_DEFAULT := colored ao tricolor
 STYLES_gt := textured colored ao tricolor
+STYLES_p9ct := textured
 
 # ---- features, retrieval, matching ----
 FEATURE := sift
@@ -53,5 +59,35 @@ TABLE2_STRATEGIES := I I_C I_PA I_C_PA M_PA M_C_PA T_PA T_C_PA
 # The SfM baseline's row (ml-sfm, then lifting from its points3D).
 SFM_OPTIONS := --pairs_per_image 20
 TABLE2_SFM_STRATEGY := I_PA
+# Table 3 (mesh level of detail): real photos lifted with each mesh's depth,
+# coarsest first.
+TABLE3_MESHES := p9c p9 p10 p11 gt
+TABLE3_STRATEGY := I_PA
 # Table 4 (photos vs renderings of every mesh) with this strategy.
 TABLE4_STRATEGY := I_PA
+# The table `make demo` prints at its end.
+HEADLINE := table2
+
+# ---- the demo grid (make demo: GRID=demo) ----
+# The full grid above is `make ablation` (17 database sources, 30-40 min on 2
+# cores). The demo keeps every table and every mesh variant (Tables 1 and 3
+# are complete) but renders, matches and localizes four (mesh, style) cells:
+# textured (the ground truth, the upper bound; p9ct, the textured AC13-C
+# analogue), colored and tricolor (p9, the AC13 analogue); and it runs the
+# SfM baseline with fewer pairs, to finish within 15 minutes on 2 cores. Its files are the
+# full grid's, so `make ablation` afterwards adds only the missing cells; the
+# report is its own (synth_demo_*).
+GRID ?= full
+ifeq ($(GRID),demo)
+REPORT_NAME := synth_demo
+STYLES_gt := textured
+STYLES_p9 := colored tricolor
+STYLES_p9c :=
+STYLES_p9ct := textured
+STYLES_p10 :=
+STYLES_p11 :=
+TABLE2_STRATEGIES := I I_PA I_C_PA M_C_PA T_C_PA
+SFM_OPTIONS := --pairs_per_image 8
+else ifneq ($(GRID),full)
+$(error GRID=$(GRID): synth.mk has the grids "full" (make ablation) and "demo")
+endif

@@ -13,7 +13,10 @@ POISSON_DEPTHS := 7 8
 POISSON_OPTIONS := --trim 5 --point_weight 1 --samples_per_node 1.5 --color 32
 COMPACT_BASE := p8
 COMPACT_OPTIONS := --ratio 0.2 --preserve_boundary
-MESHES := gt $(addprefix p,$(POISSON_DEPTHS)) $(COMPACT_BASE)c
+# The textured compact mesh (the paper's textured AC13-C), from the photos.
+TEXTURED_BASE := p8c
+TEXTURE_OPTIONS := --max_texture_size 1024
+MESHES := gt $(addprefix p,$(POISSON_DEPTHS)) $(COMPACT_BASE)c $(TEXTURED_BASE)t
 MESH_FILE_gt := $(DATA)/gt/scene.ply
 AO_OPTIONS := --rays 16
 
@@ -21,6 +24,8 @@ MAX_SIDE := 320
 RENDER_OPTIONS := --spp 1
 STYLES_DEFAULT := colored tricolor
 STYLES_gt := textured tricolor ao
+STYLES_p7 :=
+STYLES_p8ct := textured
 
 FEATURE := sift
 FEATURE_OPTIONS := --max_keypoints 2048 --max_side $(MAX_SIDE) --root_sift
@@ -38,4 +43,7 @@ TABLE2_STRATEGIES := I I_C_PA M_PA T_PA
 # triangulate (ml-sfm says so); the default dataset has it.
 SFM_OPTIONS := --pairs_per_image 5
 TABLE2_SFM_STRATEGY :=
+# Table 3: real photos lifted with the depth of each mesh, coarsest first.
+TABLE3_MESHES := p8c p7 p8 gt
+TABLE3_STRATEGY := I_PA
 TABLE4_STRATEGY := I_PA
