@@ -203,8 +203,12 @@ void WriteDatasetLocked(hid_t group,
                         const void* data,
                         const ErrorLocation& where) {
   const SpaceHandle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr));
+  // No modification times in the file, so equal contents give equal bytes
+  // (the pipeline compares its outputs across runs).
+  const PlistHandle create_plist(H5Pcreate(H5P_DATASET_CREATE));
+  H5Pset_obj_track_times(create_plist.get(), 0);
   const DatasetHandle dataset(
-      H5Dcreate2(group, name.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+      H5Dcreate2(group, name.c_str(), file_type, space.get(), H5P_DEFAULT, create_plist.get(), H5P_DEFAULT));
   ThrowUnless(space.valid() && dataset.valid(), where, "cannot create dataset " + Quote(name));
   size_t count = 1;
   for (const hsize_t d : dims) count *= d;
@@ -220,7 +224,9 @@ void WriteDatasetLocked(hid_t group,
 GroupHandle CreateGroupLocked(hid_t file, const std::string& name, const ErrorLocation& where) {
   const PlistHandle link_plist(H5Pcreate(H5P_LINK_CREATE));
   H5Pset_create_intermediate_group(link_plist.get(), 1);
-  GroupHandle group(H5Gcreate2(file, name.c_str(), link_plist.get(), H5P_DEFAULT, H5P_DEFAULT));
+  const PlistHandle create_plist(H5Pcreate(H5P_GROUP_CREATE));
+  H5Pset_obj_track_times(create_plist.get(), 0);
+  GroupHandle group(H5Gcreate2(file, name.c_str(), link_plist.get(), create_plist.get(), H5P_DEFAULT));
   ThrowUnless(group.valid(), where, "cannot create the group");
   return group;
 }

@@ -70,8 +70,9 @@ HEADLINE := table2
 
 # ---- the demo grid (make demo: GRID=demo) ----
 # The full grid above is `make ablation` (17 database sources, 30-40 min on 2
-# cores). The demo keeps every table and every mesh variant (Tables 1 and 3
-# are complete) but renders, matches and localizes four (mesh, style) cells:
+# cores). The demo keeps every table and every mesh variant but p11 (the
+# AC15 analogue: 7.4 M triangles, about 6 min of Poisson on this machine
+# alone), and renders, matches and localizes four (mesh, style) cells:
 # textured (the ground truth, the upper bound; p9ct, the textured AC13-C
 # analogue), colored and tricolor (p9, the AC13 analogue); and it runs the
 # SfM baseline with fewer pairs, to finish within 15 minutes on 2 cores. Its files are the
@@ -80,12 +81,15 @@ HEADLINE := table2
 GRID ?= full
 ifeq ($(GRID),demo)
 REPORT_NAME := synth_demo
+POISSON_DEPTHS := 9 10
+MESHES := gt $(addprefix p,$(POISSON_DEPTHS)) $(COMPACT_BASE)c $(TEXTURED_BASE)t
+TABLE3_MESHES := p9c p9 p10 gt
 STYLES_gt := textured
 STYLES_p9 := colored tricolor
 STYLES_p9c :=
 STYLES_p9ct := textured
 STYLES_p10 :=
-STYLES_p11 :=
+
 TABLE2_STRATEGIES := I I_PA I_C_PA M_C_PA T_C_PA
 SFM_OPTIONS := --pairs_per_image 8
 else ifneq ($(GRID),full)

@@ -4,9 +4,12 @@
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <string>
 #include <thread>
@@ -144,6 +147,26 @@ TEST(FeatureIo, RoundTripFloat32Exact) {
   EXPECT_EQ(no_descriptors.descriptor_dim, 0);
   EXPECT_TRUE(no_descriptors.descriptors.empty());
   EXPECT_EQ(no_descriptors.keypoints.size(), 5u);
+}
+
+TEST(FeatureIo, EqualContentsGiveEqualBytes) {
+  // HDF5 stamps objects with their creation time (1 s resolution) unless
+  // told not to; the pipeline compares its outputs across runs byte for byte.
+  ScratchDir dir;
+  const ImageFeatures a = MakeFeatures(5, 8, 3.0f);
+  PairMatches m{{1, -1, 0}, {0.5f, 0.0f, 0.25f}};
+  WriteFeatureFile({{"db/a.jpg", a}}, dir.File("f1.h5"));
+  WriteMatchFile({{"q/a.jpg", "db/b.jpg", m}}, dir.File("m1.h5"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  WriteFeatureFile({{"db/a.jpg", a}}, dir.File("f2.h5"));
+  WriteMatchFile({{"q/a.jpg", "db/b.jpg", m}}, dir.File("m2.h5"));
+  const auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  EXPECT_FALSE(bytes(dir.File("f1.h5")).empty());
+  EXPECT_EQ(bytes(dir.File("f1.h5")), bytes(dir.File("f2.h5")));
+  EXPECT_EQ(bytes(dir.File("m1.h5")), bytes(dir.File("m2.h5")));
 }
 
 TEST(FeatureIo, WriterStoresHlocCoordinatesAndDxN) {

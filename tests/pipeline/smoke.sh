@@ -14,8 +14,7 @@
 #     only checked to exist: timings.log, the tools' JSON reports
 #     (meshes/*.json, renders/*/*/report.json, sfm/report.json) and Table 1
 #     (ml-localize's logs are compared without their wall-time lines);
-#     so are the HDF5 files and the sidecars (HDF5 files embed object
-#     modification times, and sidecars hash them).
+#     so are the sidecars (they hash those timed files).
 # Usage: smoke.sh BUILD_DIR SOURCE_DIR
 set -euo pipefail
 build=$(cd "$1" && pwd)
@@ -108,18 +107,17 @@ timed='^(synth_tiny/timings\.log|synth_tiny/meshes/[^/]*\.json|synth_tiny/meshes
 list() { (cd "$1" && find . -type f ! -name '.*.tmp-*' | sed 's|^\./||' | LC_ALL=C sort); }
 diff <(list "$scratch/work.j2") <(list "$scratch/work") > "$scratch/files.diff" ||
   { head -20 "$scratch/files.diff"; fail "the killed-and-rerun -j1 run has other files than the -j2 run"; }
-# HDF5 files (features, matches) record their objects' modification times
-# (HDF5's default object time tracking, libloc/feature_io.cc), so they and
-# the sidecars that hash them differ by a few bytes between runs; they are
-# checked to exist, and their content is checked through what is computed
-# from them (matches, poses, evaluations, tables, plots).
-hdf5='(\.h5|\.options\.json)$'
+# Sidecars hash their inputs, some of which hold wall times (the tools' JSON
+# reports): they are checked to exist (step 4 checks their content). HDF5
+# files are written without object times (libloc/feature_io.cc), so they
+# are compared byte for byte like the rest.
+sidecar='\.options\.json$'
 # ml-localize's logs hold wall times (per query "*_s", per run "seconds",
 # "queries_per_second"): compared without those lines.
 untimed() { grep -vE '^ *"([a-z_]*_s|seconds|queries_per_second)": ' "$1"; }
 compared=0
 while read -r f; do
-  if [[ "$f" =~ $timed || "$f" =~ $hdf5 ]]; then continue; fi
+  if [[ "$f" =~ $timed || "$f" =~ $sidecar ]]; then continue; fi
   if [[ "$f" == */results/*.log.json ]]; then
     cmp -s <(untimed "$scratch/work.j2/$f") <(untimed "$scratch/work/$f") ||
       fail "$f differs (beyond its wall time) between the -j2 run and the killed-and-rerun -j1 run"
@@ -131,5 +129,5 @@ while read -r f; do
 done < <(list "$scratch/work")
 leftovers=$(find "$scratch/work" -name '.*.tmp-*' | wc -l)
 echo "$compared files identical; $(list "$scratch/work" | grep -cE "$timed") with wall times and" \
-  "$(list "$scratch/work" | grep -cE "$hdf5") HDF5 files and sidecars exist in both; $leftovers temporary files left by the kill"
+  "$(list "$scratch/work" | grep -cE "$sidecar") sidecars exist in both; $leftovers temporary files left by the kill"
 echo "pipeline smoke: ok"
