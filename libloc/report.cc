@@ -192,6 +192,29 @@ const MeshStats* MeshStatsTable::Find(const std::string& name) const {
   return nullptr;
 }
 
+namespace {
+
+// Calls row(mesh, style, render time) once per rendered style of each mesh,
+// in table order; a mesh without renders gets one row with `no_style` and no
+// render time.
+template <typename Row>
+void ForEachMeshRow(const std::vector<MeshStats>& meshes,
+                    const std::vector<RenderTime>& renders,
+                    const std::string& no_style,
+                    const Row& row) {
+  for (const MeshStats& m : meshes) {
+    bool any = false;
+    for (const RenderTime& time : renders) {
+      if (time.mesh != m.name) continue;
+      row(m, time.style, &time);
+      any = true;
+    }
+    if (!any) row(m, no_style, nullptr);
+  }
+}
+
+}  // namespace
+
 std::string MeshStatsTable::ToMarkdown() const {
   std::string out = "### " + title +
                     "\n\n| mesh | style | size (MB) | vertices | triangles | build (s) | render (ms / image) |\n"
@@ -206,15 +229,7 @@ std::string MeshStatsTable::ToMarkdown() const {
            std::to_string(m.vertices) + " | " + std::to_string(m.faces) + " | " +
            (m.build_seconds >= 0 ? FormatFixed(m.build_seconds, 1) : std::string("–")) + " | " + render + " |\n";
   };
-  for (const MeshStats& m : meshes) {
-    bool any = false;
-    for (const RenderTime& time : renders) {
-      if (time.mesh != m.name) continue;
-      row(m, time.style, &time);
-      any = true;
-    }
-    if (!any) row(m, "–", nullptr);
-  }
+  ForEachMeshRow(meshes, renders, "–", row);
   return out;
 }
 
@@ -227,15 +242,7 @@ std::string MeshStatsTable::ToCsv() const {
            (time && time->ms_per_image >= 0 ? FormatFixed(time->ms_per_image, 3) : std::string()) + "," +
            (time ? std::to_string(time->images) : std::string()) + "\n";
   };
-  for (const MeshStats& m : meshes) {
-    bool any = false;
-    for (const RenderTime& time : renders) {
-      if (time.mesh != m.name) continue;
-      row(m, time.style, &time);
-      any = true;
-    }
-    if (!any) row(m, "", nullptr);
-  }
+  ForEachMeshRow(meshes, renders, "", row);
   return out;
 }
 
