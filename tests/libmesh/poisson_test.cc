@@ -193,6 +193,42 @@ TEST(PoissonTest, ScreeningPullsTheSurfaceOntoTheSamples) {
   EXPECT_LT(strong, 0.025 * h);
 }
 
+// The surface of a noisy sphere is not pushed inwards or outwards, whatever
+// the screening: the iso-value (the area-weighted mean of f at the samples)
+// and the screening target (the level the coarser solution has at the
+// samples) put the surface at the samples' level, so the radial error is
+// spread around zero. A wrong target or iso-value moves the whole surface:
+// a screening target of 0 instead put kitten's iso-value at -0.06 (see
+// docs/POISSON.md). SphereIsAccurateWatertightAndManifold bounds only the
+// mean |error| (0.2 h) and the volume (±0.05, a bias of ~0.23 h).
+TEST(PoissonTest, NoisySphereHasNoRadialBiasAtAnyScreening) {
+  const PointCloud cloud = SampleSphere(20000, 0.002, 5);
+  // Cells of h = 2.2 / 128 = 0.0172 at depth 7; noise sigma = 0.12 h.
+  const double h = 2.2 / 128;
+  PoissonOptions options;
+  options.depth = 7;
+  for (const double point_weight : {0.0, 1.0, 4.0}) {
+    SCOPED_TRACE("point_weight " + std::to_string(point_weight));
+    options.point_weight = point_weight;
+    const Mesh mesh = ReconstructPoisson(cloud, options, nullptr);
+    double signed_sum = 0.0, abs_sum = 0.0;
+    for (const Vec3f& p : mesh.positions) {
+      const double e = p.cast<double>().norm() - 1.0;
+      signed_sum += e;
+      abs_sum += std::abs(e);
+    }
+    const double n = static_cast<double>(mesh.NumVertices());
+    ASSERT_GT(n, 1000.0);
+    // Measured signed mean / mean |error| over ~61 k vertices: -0.0016 h /
+    // 0.046 h (point_weight 0), 0.0002 h / 0.042 h (1), 0.0024 h / 0.056 h
+    // (4). An iso-value off by 2 % (0.01 of the unit jump) gives -0.022 h to
+    // -0.033 h here and fails both bounds, while the sphere test above still
+    // passes.
+    EXPECT_LT(std::abs(signed_sum / n), 0.01 * h);
+    EXPECT_LT(std::abs(signed_sum), 0.25 * abs_sum);
+  }
+}
+
 // Dense samples on a cap of the sphere and sparse ones elsewhere: the tree
 // refines only under the cap, and the surface is extracted at each leaf's
 // depth, so the sparse part is not tessellated at the cap's resolution.
