@@ -101,16 +101,26 @@ double NearestOnTriangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const V
 constexpr double kLtVolumeWeight = 0.5;
 constexpr double kLtBoundaryWeight = 0.5;
 const double kLtSin2Alpha = std::pow(std::sin(1.0 * std::numbers::pi / 180.0), 2);
+// A constraint whose normal is shorter than this fraction of the scale of the
+// terms it comes from is rounding noise, not geometry: the star sums are kept
+// by adding and subtracting faces in world coordinates, so a direction in
+// which the objective is flat (a planar star, a boundary term scaled by a
+// zero edge length) is left with entries around 1e-17 of the others, whose
+// direction passes the angle test and whose solve puts the vertex kilometres
+// away at a cost of about 0. Such a direction is left to the next term
+// (finally the triangle-shape term), as an exactly zero one is.
+constexpr double kLtRelativeTolerance = 1e-8;
 
 // Up to three linear constraints a_i . v = b_i on the new vertex, each
 // accepted only when its normal is at least the angle alpha away from the
-// span of the accepted ones (Lindstrom & Turk's compatibility test).
+// span of the accepted ones (Lindstrom & Turk's compatibility test) and
+// longer than kLtRelativeTolerance * sqrt(scale2).
 class LtConstraints {
  public:
-  void Add(const Vec3d& a, double b) {
+  void Add(const Vec3d& a, double b, double scale2) {
     if (n_ == 3) return;
     const double a2 = a.squaredNorm();
-    if (!(a2 > 0) || !std::isfinite(a2)) return;
+    if (!(a2 > kLtRelativeTolerance * kLtRelativeTolerance * scale2) || !std::isfinite(a2)) return;
     if (n_ == 1) {
       if (a.cross(a_[0]).squaredNorm() <= kLtSin2Alpha * a2 * a_[0].squaredNorm()) return;
     } else if (n_ == 2) {
@@ -125,17 +135,18 @@ class LtConstraints {
   // The minimum of x^T h x - 2 g^T x on the subspace of the constraints so
   // far: its gradient vanishes along every free direction q, q^T h v = q^T g.
   void AddObjective(const Eigen::Matrix3d& h, const Vec3d& g) {
+    const double scale2 = h.squaredNorm();
     if (n_ == 0) {
-      for (int i = 0; i < 3; ++i) Add(h.row(i).transpose(), g[i]);
+      for (int i = 0; i < 3; ++i) Add(h.row(i).transpose(), g[i], scale2);
     } else if (n_ == 1) {
       const Vec3d n = a_[0].normalized();
       const Vec3d q1 = (std::abs(n.x()) < 0.6 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(n).normalized();
       const Vec3d q2 = n.cross(q1);
-      Add(h * q1, q1.dot(g));
-      Add(h * q2, q2.dot(g));
+      Add(h * q1, q1.dot(g), scale2);
+      Add(h * q2, q2.dot(g), scale2);
     } else if (n_ == 2) {
       const Vec3d r = a_[0].cross(a_[1]).normalized();
-      Add(h * r, r.dot(g));
+      Add(h * r, r.dot(g), scale2);
     }
   }
   bool Solve(Vec3d* v) const {
@@ -897,7 +908,9 @@ class Engine {
     }
     const Eigen::Matrix3d hm = (Eigen::Matrix3d() << h[0], h[1], h[2], h[1], h[3], h[4], h[2], h[4], h[5]).finished();
     LtConstraints c;
-    c.Add(sums.n, sums.d);
+    // Volume preservation; its scale is sum |n_t|^2 (the trace of sum n n^T):
+    // a closed star's normals cancel.
+    c.Add(sums.n, sums.d, sums.h[0] + sums.h[3] + sums.h[5]);
     c.AddObjective(hm, g);
     if (sums.num_link > 0.5) c.AddObjective(Eigen::Matrix3d::Identity() * sums.num_link, sums.link);
     Candidate best;

@@ -261,6 +261,73 @@ TEST(Simplify, NoNormalFlipsOnBumpySphere) {
   }
 }
 
+// A flat patch in world coordinates whose boundary has zero-length edges (a
+// coincident copy of a boundary vertex and a zero-area face, as Poisson
+// trimming leaves where it splits a triangle at a corner): there the
+// Lindstrom-Turk objective is flat in the plane and the boundary term is
+// scaled by a zero edge length, so only rounding noise of the incrementally
+// kept star sums is left to constrain the new vertex. Before the relative
+// tolerance on LT constraints, a collapse placed a vertex 22.8 m off this 7 m
+// patch at a cost of about 0 (the demo's p9c had 18 vertices up to 7.3 km
+// off the scene, whose faces hid the true surface in the database depth
+// maps). Every output vertex must stay within one cell of the input's
+// bounding box.
+TEST(Simplify, LindstromTurkKeepsZeroLengthBoundaryEdgesInPlace) {
+  constexpr int kN = 60;          // vertices per side
+  constexpr double kCell = 0.12;  // metres
+  const Eigen::Vector3d origin(-18.59, -41.76, 21.96);
+  const Eigen::Vector3d u(std::cos(0.3), std::sin(0.3), 0.2);
+  const Eigen::Vector3d w(-std::sin(0.3), std::cos(0.3), 0.35);
+  Mesh patch;
+  for (int j = 0; j < kN; ++j) {
+    for (int i = 0; i < kN; ++i) patch.positions.push_back((origin + kCell * (i * u + j * w)).cast<float>());
+  }
+  const auto id = [](int i, int j) { return static_cast<uint32_t>(j * kN + i); };
+  for (int j = 0; j + 1 < kN; ++j) {
+    for (int i = 0; i + 1 < kN; ++i) {
+      patch.faces.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      patch.faces.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  }
+  const auto key = [](uint32_t a, uint32_t b) { return std::make_pair(std::min(a, b), std::max(a, b)); };
+  std::map<std::pair<uint32_t, uint32_t>, int> uses;
+  for (const Face& f : patch.faces) {
+    for (int k = 0; k < 3; ++k) ++uses[key(f[k], f[(k + 1) % 3])];
+  }
+  // Split every boundary edge p-q of face (p, q, r) at a copy c of p: faces
+  // (p, c, r) (zero area) and (c, q, r).
+  for (const auto& [edge, count] : uses) {
+    if (count != 1) continue;
+    for (size_t fi = 0; fi < patch.faces.size(); ++fi) {
+      const Face f = patch.faces[fi];
+      int k = 0;
+      while (k < 3 && key(f[k], f[(k + 1) % 3]) != edge) ++k;
+      if (k == 3) continue;
+      const uint32_t p = f[k], q = f[(k + 1) % 3], r = f[(k + 2) % 3];
+      const uint32_t c = static_cast<uint32_t>(patch.positions.size());
+      patch.positions.push_back(patch.positions[p]);
+      patch.faces[fi] = {p, c, r};
+      patch.faces.push_back({c, q, r});
+      break;
+    }
+  }
+  Vec3f lo = patch.positions[0], hi = lo;
+  for (const Vec3f& p : patch.positions) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  SimplifyOptions options;
+  options.ratio = 0.1;
+  options.preserve_boundary = true;
+  options.num_threads = 1;
+  const Mesh out = SimplifyMesh(patch, options);
+  const Vec3f margin = Vec3f::Constant(static_cast<float>(kCell));
+  for (const Vec3f& p : out.positions) {
+    EXPECT_TRUE((p.array() >= (lo - margin).array()).all() && (p.array() <= (hi + margin).array()).all())
+        << p.transpose();
+  }
+}
+
 TEST(Simplify, PreserveBoundaryKeepsTheSquare) {
   const Mesh grid = MakeGrid(50);
   SimplifyOptions options;
