@@ -11,6 +11,10 @@
 namespace meshloc::mesh {
 namespace {
 
+// A cut closer than this fraction of its edge to an end is moved onto that
+// end (the boundary moves by at most 0.1 % of an edge).
+constexpr float kSnapFraction = 1e-3f;
+
 // Vertex attributes interpolated together: the new vertex on edge (a, b) at
 // parameter t takes (1 - t) of a and t of b.
 class VertexBuilder {
@@ -102,12 +106,22 @@ Mesh TrimSurface(const Mesh& mesh,
     auto it = cut.find(key);
     if (it != cut.end()) return it->second;
     const float t = std::clamp((threshold - s[a]) / (s[b] - s[a]), 0.0f, 1.0f);
-    const uint32_t v = builder.Lerp(a, b, t);
+    // A crossing at (or within kSnapFraction of) an end is that end: the
+    // density is a depth with few distinct values, so many kept vertices sit
+    // exactly at the threshold, and a new vertex there would be a coincident
+    // copy with zero-length edges and zero-area faces (4,094 such edges in
+    // the demo's p9), which later stages (the simplifier) must not see.
+    const uint32_t v = t <= kSnapFraction ? copy(a) : t >= 1.0f - kSnapFraction ? copy(b) : builder.Lerp(a, b, t);
     cut.emplace(key, v);
     return v;
   };
   std::vector<Face> faces;
   faces.reserve(mesh.NumFaces());
+  // A split face whose cut vertices snapped onto a corner collapses to a
+  // segment or a point: it has no area and is left out.
+  auto push = [&](const Face& f) {
+    if (f[0] != f[1] && f[1] != f[2] && f[2] != f[0]) faces.push_back(f);
+  };
   for (const Face& f : mesh.faces) {
     const int n = kept(f[0]) + kept(f[1]) + kept(f[2]);
     if (n == 0) continue;
@@ -124,11 +138,11 @@ Mesh TrimSurface(const Mesh& mesh,
     }
     const uint32_t a = f[r], b = f[(r + 1) % 3], c = f[(r + 2) % 3];
     if (n == 1) {
-      faces.push_back({copy(a), cut_vertex(a, b), cut_vertex(a, c)});
+      push({copy(a), cut_vertex(a, b), cut_vertex(a, c)});
     } else {
       const uint32_t ab = cut_vertex(b, a), ac = cut_vertex(c, a);
-      faces.push_back({ab, copy(b), copy(c)});
-      faces.push_back({ab, copy(c), ac});
+      push({ab, copy(b), copy(c)});
+      push({ab, copy(c), ac});
     }
   }
   Mesh& out = builder.out();

@@ -62,6 +62,33 @@ TEST(SurfaceTrimTest, CutsAtTheThresholdByLinearInterpolation) {
   }
 }
 
+// Density is a depth with few distinct values, so vertices often sit exactly
+// at the threshold (or within rounding of it): the cut there is the vertex
+// itself, not a coincident copy with zero-length edges and zero-area faces
+// (which threw the Lindstrom-Turk simplifier's vertices kilometres off the
+// demo's p9c). Thresholds exactly at and 0.05 % of an edge beyond x = 2.
+TEST(SurfaceTrimTest, CutsAtAVertexReuseIt) {
+  for (const double threshold : {2.0, 2.0005}) {
+    SCOPED_TRACE("threshold " + std::to_string(threshold));
+    SurfaceTrimOptions options;
+    options.threshold = threshold;
+    options.island_area_fraction = 0.0;
+    const Mesh out = TrimSurface(Strip(4), options, nullptr);
+    // The columns x = 2, 3, 4 and their 4 faces, nothing else.
+    EXPECT_EQ(out.NumVertices(), 6u);
+    EXPECT_EQ(out.NumFaces(), 4u);
+    EXPECT_NEAR(Area(out), 2.0, 1e-5);
+    for (const Face& f : out.faces) {
+      const float a2 =
+          (out.positions[f[1]] - out.positions[f[0]]).cross(out.positions[f[2]] - out.positions[f[0]]).squaredNorm();
+      EXPECT_GT(a2, 0.25f);  // every face is half a unit square (|n|^2 = 1)
+    }
+    for (size_t i = 0; i < out.NumVertices(); ++i) {
+      for (size_t j = i + 1; j < out.NumVertices(); ++j) EXPECT_NE(out.positions[i], out.positions[j]);
+    }
+  }
+}
+
 TEST(SurfaceTrimTest, RemovesSmallIslands) {
   Mesh m = Strip(10);
   // A separate small triangle with high density.
