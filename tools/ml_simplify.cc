@@ -104,6 +104,13 @@ int main(int argc, char** argv) {
                    distance.rms_relative,
                    distance.max,
                    distance.max_relative);
+      // A good simplification stays within a few thousandths of the diagonal
+      // (dragon at 1 %: 0.004); a tenth means vertices left the surface.
+      if (distance.max_relative > 0.1) {
+        spdlog::warn("{}: the output is far from the input somewhere (max distance {:.1f} % of the bbox diagonal)",
+                     output,
+                     100.0 * distance.max_relative);
+      }
     }
     meshloc::mesh::WriteMesh(out, output);
     meshloc::Json sidecar = cli.EffectiveOptions();
