@@ -5,7 +5,9 @@
 // symmetric RMS / max distance to the input (libmesh/mesh_distance.h, the
 // same samples for every engine).
 //
-// Times cover the simplification call only: building CGAL's and OpenMesh's
+// The engines run in interleaved rounds (one run of each per round, best
+// CPU time kept), so that a change of a shared machine's load hits all of
+// them alike. Times cover the simplification call only: building CGAL's and OpenMesh's
 // half-edge meshes from the indexed mesh, and back, is not counted (meshloc
 // and meshoptimizer build their adjacency inside the timed call).
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
@@ -243,7 +245,7 @@ int main(int argc, char** argv) {
                                       "cgal-lt",
                                       "cgal-gh",
                                       "openmesh"};  // meshoptimizer first: the ratios refer to it
-  bool no_dragon = false, no_synthetic = false;
+  bool no_dragon = false, no_synthetic = false, no_two_threads = false;
   CLI::App app("meshloc's simplifier against meshoptimizer, CGAL and OpenMesh; prints a Markdown table.",
                "simplify_bench");
   app.allow_extras();  // scripts/run_benchmarks.sh passes Google Benchmark flags to every bench
@@ -259,6 +261,7 @@ int main(int argc, char** argv) {
   app.add_option("--fit_passes", g_fit_passes, "sweeps of meshloc's final fit (0 = none)")->check(CLI::Range(0, 100));
   app.add_flag("--no_dragon", no_dragon, "skip the dragon");
   app.add_flag("--no_synthetic", no_synthetic, "skip the synthetic sphere");
+  app.add_flag("--no_two_threads", no_two_threads, "skip meshloc's two-thread runs");
   CLI11_PARSE(app, argc, argv);
 
   std::vector<std::pair<std::string, Mesh>> inputs;
@@ -275,54 +278,71 @@ int main(int argc, char** argv) {
     for (double ratio : ratios) {
       const auto target = static_cast<int64_t>(std::llround(ratio * static_cast<double>(mesh.NumFaces())));
       double meshopt_seconds = 0;
-      for (const std::string& engine_name : engines) {
+      // Each engine's function, whether it runs in parallel, whether it is slow.
+      struct Slot {
+        std::string name;
         Engine engine;
         bool parallel = false, slow = false;
-        if (engine_name == "meshloc") {
-          engine = RunMeshloc;
-          parallel = true;
-        } else if (engine_name == "meshloc-gh") {
-          engine = RunMeshlocGarlandHeckbert;
-          parallel = true;
-        } else if (engine_name == "meshoptimizer") {
-          engine = RunMeshopt;
-        } else if (engine_name == "cgal-lt") {
-          engine = RunCgalLindstromTurk;
-          slow = true;
-        } else if (engine_name == "cgal-gh") {
-          engine = RunCgalGarlandHeckbert;
-          slow = true;
-        } else {
-          engine = RunOpenMesh;
-          slow = true;
-        }
         Run best;
-        best.cpu_seconds = std::numeric_limits<double>::infinity();
-        for (int i = 0; i < (slow ? slow_repeat : repeat); ++i) {
-          Run run = engine(mesh, target, 1);
-          if (run.cpu_seconds < best.cpu_seconds) best = std::move(run);
+        double two_threads = std::numeric_limits<double>::infinity(), two_threads_cpu = 0;
+      };
+      std::vector<Slot> slots;
+      for (const std::string& engine_name : engines) {
+        Slot slot;
+        slot.name = engine_name;
+        if (engine_name == "meshloc") {
+          slot.engine = RunMeshloc;
+          slot.parallel = true;
+        } else if (engine_name == "meshloc-gh") {
+          slot.engine = RunMeshlocGarlandHeckbert;
+          slot.parallel = true;
+        } else if (engine_name == "meshoptimizer") {
+          slot.engine = RunMeshopt;
+        } else if (engine_name == "cgal-lt") {
+          slot.engine = RunCgalLindstromTurk;
+          slot.slow = true;
+        } else if (engine_name == "cgal-gh") {
+          slot.engine = RunCgalGarlandHeckbert;
+          slot.slow = true;
+        } else {
+          slot.engine = RunOpenMesh;
+          slot.slow = true;
         }
-        // Two threads: best wall time of the repeats, and that run's process
-        // CPU time (on a shared machine a wall time near the CPU time means
-        // the second thread found no free core).
-        double two_threads = 0, two_threads_cpu = 0;
-        if (parallel) {
-          two_threads = std::numeric_limits<double>::infinity();
-          for (int i = 0; i < repeat; ++i) {
-            const Run run = engine(mesh, target, 2);
-            if (run.seconds < two_threads) {
-              two_threads = run.seconds;
-              two_threads_cpu = run.cpu_seconds;
+        slot.best.cpu_seconds = std::numeric_limits<double>::infinity();
+        slots.push_back(std::move(slot));
+      }
+      // Rounds of one run per engine, so that a change of the machine's load
+      // hits every engine alike; the best CPU time of the rounds is kept.
+      // Two threads: the best wall time, and that run's process CPU time (on
+      // a shared machine a wall time near the CPU time means the second
+      // thread found no free core).
+      for (int round = 0; round < std::max(repeat, slow_repeat); ++round) {
+        for (Slot& slot : slots) {
+          if (round >= (slot.slow ? slow_repeat : repeat)) continue;
+          Run run = slot.engine(mesh, target, 1);
+          if (run.cpu_seconds < slot.best.cpu_seconds) slot.best = std::move(run);
+          if (slot.parallel && !no_two_threads) {
+            const Run two = slot.engine(mesh, target, 2);
+            if (two.seconds < slot.two_threads) {
+              slot.two_threads = two.seconds;
+              slot.two_threads_cpu = two.cpu_seconds;
             }
           }
         }
+      }
+      for (Slot& slot : slots) {
+        const std::string& engine_name = slot.name;
+        const bool parallel = slot.parallel;
+        const Run& best = slot.best;
+        const double two_threads = slot.two_threads, two_threads_cpu = slot.two_threads_cpu;
         if (engine_name == "meshoptimizer") meshopt_seconds = best.cpu_seconds;
         const meshloc::mesh::MeshDistance d = meshloc::mesh::MeasureMeshDistance(mesh, best.mesh, distance_options);
         char ratio_text[32] = "";
         if (meshopt_seconds > 0)
-          std::snprintf(ratio_text, sizeof(ratio_text), "%.1fx", best.cpu_seconds / meshopt_seconds);
+          std::snprintf(ratio_text, sizeof(ratio_text), "%.2fx", best.cpu_seconds / meshopt_seconds);
         char two_text[32] = "";
-        if (parallel) std::snprintf(two_text, sizeof(two_text), "%.3f (CPU %.3f)", two_threads, two_threads_cpu);
+        if (parallel && !no_two_threads)
+          std::snprintf(two_text, sizeof(two_text), "%.3f (CPU %.3f)", two_threads, two_threads_cpu);
         std::printf("| %s | %s | %zu -> %zu | %.3f | %.3f | %s | %s | %.3g | %.3g | %.3g | %.3g |\n",
                     name.c_str(),
                     engine_name.c_str(),

@@ -1,5 +1,6 @@
 #include "libmesh/simplify.h"
 
+#include <sys/mman.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
@@ -14,6 +15,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <new>
 #include <numbers>
 #include <vector>
 
@@ -105,10 +107,10 @@ const double kLtSin2Alpha = std::pow(std::sin(1.0 * std::numbers::pi / 180.0), 2
 // terms it comes from is rounding noise, not geometry: the star sums are kept
 // by adding and subtracting faces in world coordinates, so a direction in
 // which the objective is flat (a planar star, a boundary term scaled by a
-// zero edge length) is left with entries around 1e-17 of the others, whose
-// direction passes the angle test and whose solve puts the vertex kilometres
-// away at a cost of about 0. Such a direction is left to the next term
-// (finally the triangle-shape term), as an exactly zero one is.
+// zero edge length) keeps entries around 1e-17 of the others, whose direction
+// passes the angle test and whose solve put vertices kilometres away at a
+// cost of about 0 (the demo's p9c). Such a direction is left to the next
+// term (finally the triangle-shape term), as an exactly zero one is.
 constexpr double kLtRelativeTolerance = 1e-8;
 
 // Up to three linear constraints a_i . v = b_i on the new vertex, each
@@ -117,16 +119,20 @@ constexpr double kLtRelativeTolerance = 1e-8;
 // longer than kLtRelativeTolerance * sqrt(scale2).
 class LtConstraints {
  public:
+  // The constraints' scale does not matter (the angle test is relative and
+  // each equation may be scaled), so nothing is normalized; `scale2` is the
+  // squared norm a would have if its terms did not cancel.
   void Add(const Vec3d& a, double b, double scale2) {
     if (n_ == 3) return;
     const double a2 = a.squaredNorm();
     if (!(a2 > kLtRelativeTolerance * kLtRelativeTolerance * scale2) || !std::isfinite(a2)) return;
     if (n_ == 1) {
-      if (a.cross(a_[0]).squaredNorm() <= kLtSin2Alpha * a2 * a_[0].squaredNorm()) return;
+      const Vec3d cross = a.cross(a_[0]);
+      if (cross.squaredNorm() <= kLtSin2Alpha * a2 * a_[0].squaredNorm()) return;
+      normal_ = -cross;  // a_[0] x a_[1]
     } else if (n_ == 2) {
-      const Vec3d normal = a_[0].cross(a_[1]);
-      const double dot = a.dot(normal);
-      if (dot * dot <= kLtSin2Alpha * a2 * normal.squaredNorm()) return;
+      const double dot = a.dot(normal_);
+      if (dot * dot <= kLtSin2Alpha * a2 * normal_.squaredNorm()) return;
     }
     a_[n_] = a;
     b_[n_] = b;
@@ -135,32 +141,54 @@ class LtConstraints {
   // The minimum of x^T h x - 2 g^T x on the subspace of the constraints so
   // far: its gradient vanishes along every free direction q, q^T h v = q^T g.
   void AddObjective(const Eigen::Matrix3d& h, const Vec3d& g) {
-    const double scale2 = h.squaredNorm();
+    // |h q| <= |h|_F |q|: the scale of each row below.
+    const double h2 = h.squaredNorm();
     if (n_ == 0) {
-      for (int i = 0; i < 3; ++i) Add(h.row(i).transpose(), g[i], scale2);
+      for (int i = 0; i < 3; ++i) Add(h.row(i).transpose(), g[i], h2);
     } else if (n_ == 1) {
-      const Vec3d n = a_[0].normalized();
-      const Vec3d q1 = (std::abs(n.x()) < 0.6 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(n).normalized();
+      // Two directions spanning the plane normal to a_[0]: a_[0] x e with e
+      // the axis least aligned with it, and a_[0] x that.
+      const Vec3d& n = a_[0];
+      const Vec3d e = n.x() * n.x() < 0.36 * n.squaredNorm() ? Vec3d::UnitX() : Vec3d::UnitY();
+      const Vec3d q1 = e.cross(n);
       const Vec3d q2 = n.cross(q1);
-      Add(h * q1, q1.dot(g), scale2);
-      Add(h * q2, q2.dot(g), scale2);
+      Add(h * q1, q1.dot(g), h2 * q1.squaredNorm());
+      Add(h * q2, q2.dot(g), h2 * q2.squaredNorm());
     } else if (n_ == 2) {
-      const Vec3d r = a_[0].cross(a_[1]).normalized();
-      Add(h * r, r.dot(g), scale2);
+      const Vec3d r = normal_;
+      Add(h * r, r.dot(g), h2 * r.squaredNorm());
     }
   }
+  // The identity objective scaled by s: s |v|^2 - 2 g^T v.
+  void AddScaledIdentityObjective(double s, const Vec3d& g) {
+    const double s2 = s * s;
+    if (n_ == 0) {
+      for (int i = 0; i < 3; ++i) Add(s * Vec3d::Unit(i), g[i], s2);
+    } else if (n_ == 1) {
+      const Vec3d& n = a_[0];
+      const Vec3d e = n.x() * n.x() < 0.36 * n.squaredNorm() ? Vec3d::UnitX() : Vec3d::UnitY();
+      const Vec3d q1 = e.cross(n);
+      const Vec3d q2 = n.cross(q1);
+      Add(s * q1, q1.dot(g), s2 * q1.squaredNorm());
+      Add(s * q2, q2.dot(g), s2 * q2.squaredNorm());
+    } else if (n_ == 2) {
+      const Vec3d r = normal_;
+      Add(s * r, r.dot(g), s2 * r.squaredNorm());
+    }
+  }
+  // Cramer's rule: v = (b0 a1 x a2 + b1 a2 x a0 + b2 a0 x a1) / det.
   bool Solve(Vec3d* v) const {
     if (n_ < 3) return false;
-    Eigen::Matrix3d m;
-    m << a_[0].transpose(), a_[1].transpose(), a_[2].transpose();
-    const double det = m.determinant();
+    const Vec3d c0 = a_[1].cross(a_[2]), c1 = a_[2].cross(a_[0]);
+    const double det = a_[0].dot(c0);
     if (!(std::abs(det) > 0)) return false;
-    *v = m.inverse() * Vec3d(b_[0], b_[1], b_[2]);
+    *v = (b_[0] * c0 + b_[1] * c1 + b_[2] * normal_) / det;
     return v->allFinite();
   }
 
  private:
   Vec3d a_[3];
+  Vec3d normal_ = Vec3d::Zero();  // a_[0] x a_[1] once there are two
   double b_[3] = {0, 0, 0};
   int n_ = 0;
 };
@@ -275,59 +303,107 @@ struct EntryGreater {
   bool operator()(const Entry& x, const Entry& y) const { return x.key > y.key || (x.key == y.key && x.b > y.b); }
 };
 
+// Allocates on 64-byte boundaries (cache lines).
+template <typename T>
+struct CacheLineAllocator {
+  using value_type = T;
+  CacheLineAllocator() = default;
+  template <typename U>
+  explicit CacheLineAllocator(const CacheLineAllocator<U>& /*other*/) {}
+  T* allocate(size_t n) { return static_cast<T*>(::operator new (n * sizeof(T), std::align_val_t{64})); }
+  void deallocate(T* p, size_t n) { ::operator delete (p, n * sizeof(T), std::align_val_t{64}); }
+  bool operator==(const CacheLineAllocator& /*other*/) const { return true; }
+};
+
+// Allocations of 2 MiB or more go on 2 MiB boundaries with the advice to use
+// transparent huge pages: the engine's per-vertex arrays are tens of
+// megabytes touched at random, and with 4 KiB pages their first-touch page
+// faults and TLB misses cost several per cent of the run. Smaller ones (small
+// meshes) are plain cache-line-aligned allocations.
+template <typename T>
+struct HugePageAllocator {
+  using value_type = T;
+  static constexpr size_t kHuge = size_t{2} << 20;
+  HugePageAllocator() = default;
+  template <typename U>
+  explicit HugePageAllocator(const HugePageAllocator<U>& /*other*/) {}
+  T* allocate(size_t n) {
+    const size_t bytes = n * sizeof(T);
+    if (bytes < kHuge) return static_cast<T*>(::operator new (bytes, std::align_val_t{64}));
+    const size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
+    void* p = ::operator new (rounded, std::align_val_t{kHuge});
+    madvise(p, rounded, MADV_HUGEPAGE);  // advice only: ignored where unsupported
+    return static_cast<T*>(p);
+  }
+  // std::allocator_traits passes the n given to allocate().
+  void deallocate(T* p, size_t n) {
+    ::operator delete (p, std::align_val_t{n * sizeof(T) < kHuge ? size_t{64} : kHuge});
+  }
+  bool operator==(const HugePageAllocator& /*other*/) const { return true; }
+};
+template <typename T>
+using BigVector = std::vector<T, HugePageAllocator<T>>;
+
 // A 4-ary min-heap in EntryGreater's order (cost, then a, then b): half the
-// depth of a binary heap, so a pop touches half as many cache lines.
+// depth of a binary heap. Node i is stored at v_[i + 3] in a cache-aligned
+// buffer, so the four children 4i+1..4i+4 of every node fill exactly one
+// 64-byte line: a level of a pop reads one line.
 class EntryHeap {
  public:
-  bool empty() const { return v_.empty(); }
-  void clear() { v_.clear(); }
+  EntryHeap() { clear(); }
+  bool empty() const { return v_.size() == kPad; }
+  void clear() { v_.assign(kPad, Entry{0, 0, 0, 0}); }
   // Appends without ordering; Build() orders everything appended.
   void Append(const Entry& e) { v_.push_back(e); }
   void Build() {
-    if (v_.size() < 2) return;
-    for (size_t i = (v_.size() - 2) / 4 + 1; i-- > 0;) SiftDown(i, v_[i]);
+    const size_t n = size();
+    if (n < 2) return;
+    for (size_t i = (n - 2) / 4 + 1; i-- > 0;) SiftDown(i, at(i));
   }
   void Push(const Entry& e) {
-    size_t i = v_.size();
+    size_t i = size();
     v_.push_back(e);
     while (i > 0) {
       const size_t parent = (i - 1) / 4;
-      if (!Before(e, v_[parent])) break;
-      v_[i] = v_[parent];
+      if (!Before(e, at(parent))) break;
+      at(i) = at(parent);
       i = parent;
     }
-    v_[i] = e;
+    at(i) = e;
   }
-  const Entry& Top() const { return v_.front(); }
+  const Entry& Top() const { return v_[kPad]; }
   Entry Pop() {
-    const Entry top = v_.front();
+    const Entry top = v_[kPad];
     const Entry last = v_.back();
     v_.pop_back();
-    if (!v_.empty()) SiftDown(0, last);
+    if (!empty()) SiftDown(0, last);
     return top;
   }
 
  private:
+  static constexpr size_t kPad = 3;
+  size_t size() const { return v_.size() - kPad; }
+  Entry& at(size_t i) { return v_[i + kPad]; }
   static bool Before(const Entry& x, const Entry& y) { return EntryGreater()(y, x); }
   // Places e at hole i or below it.
   void SiftDown(size_t i, Entry e) {
-    const size_t n = v_.size();
+    const size_t n = size();
     for (;;) {
       const size_t first = 4 * i + 1;
       if (first >= n) break;
       size_t best = first;
       const size_t end = std::min(first + 4, n);
       for (size_t c = first + 1; c < end; ++c) {
-        if (Before(v_[c], v_[best])) best = c;
+        if (Before(at(c), at(best))) best = c;
       }
-      if (!Before(v_[best], e)) break;
-      v_[i] = v_[best];
+      if (!Before(at(best), e)) break;
+      at(i) = at(best);
       i = best;
     }
-    v_[i] = e;
+    at(i) = e;
   }
 
-  std::vector<Entry> v_;
+  std::vector<Entry, CacheLineAllocator<Entry>> v_;
 };
 
 struct Candidate {
@@ -358,6 +434,105 @@ enum VertexFlag : uint8_t { kRemoved = 1, kBoundary = 2, kLocked = 4 };
 // Valid()'s answer: the collapse is allowed, or the rule that forbids it.
 enum Verdict : uint8_t { kValid = 0, kRejectLink, kRejectBoundary, kRejectNormal, kRejectQuality, kNumVerdicts };
 
+uint32_t SpreadBits(uint32_t x) {
+  x &= 0x3ff;
+  x = (x | (x << 16)) & 0x030000ff;
+  x = (x | (x << 8)) & 0x0300f00f;
+  x = (x | (x << 4)) & 0x030c30c3;
+  x = (x | (x << 2)) & 0x09249249;
+  return x;
+}
+// Morton code of a point in a 1024^3 grid (10 bits an axis).
+uint32_t Morton(uint32_t x, uint32_t y, uint32_t z) {
+  return SpreadBits(x) | (SpreadBits(y) << 1) | (SpreadBits(z) << 2);
+}
+
+// Morton codes of `positions` over their bounding box, 10 bits an axis.
+template <typename Positions>
+std::vector<uint32_t> MortonCodes(const Positions& positions) {
+  Vec3d lo = Vec3d::Constant(std::numeric_limits<double>::infinity());
+  Vec3d hi = -lo;
+  for (const Vec3d& p : positions) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const Vec3d extent = (hi - lo).cwiseMax(Vec3d::Constant(1e-30));
+  std::vector<uint32_t> codes(positions.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, positions.size(), 8192), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t v = r.begin(); v != r.end(); ++v) {
+      const Vec3d u = ((positions[v] - lo).cwiseQuotient(extent) * 1023.0).cwiseMax(0.0).cwiseMin(1023.0);
+      codes[v] = Morton(static_cast<uint32_t>(u.x()), static_cast<uint32_t>(u.y()), static_cast<uint32_t>(u.z()));
+    }
+  });
+  return codes;
+}
+
+// Where each input vertex and face sits in the engine's numbering.
+struct Renumbering {
+  std::vector<uint32_t> vertex_new, face_new;
+};
+
+// `input` with its vertices in Morton order (ties in input order) and its
+// faces ordered by their first corner's new index (ties in input order), so
+// that the vertices and faces of one spatial cell are contiguous in memory:
+// a collapse reads the data of its 2-ring, which then shares cache lines and
+// pages. The engine's results depend only on the mesh, never on the thread
+// count; Output() restores the input order.
+Mesh MortonRenumbered(const Mesh& input, Renumbering* renumbering) {
+  const size_t nv = input.NumVertices(), nf = input.NumFaces();
+  std::vector<Vec3d> pos(nv);
+  for (size_t v = 0; v < nv; ++v) pos[v] = input.positions[v].cast<double>();
+  const std::vector<uint32_t> codes = MortonCodes(pos);
+  std::vector<uint64_t> keys(nv);
+  for (size_t v = 0; v < nv; ++v) keys[v] = (uint64_t{codes[v]} << 32) | v;
+  tbb::parallel_sort(keys.begin(), keys.end());
+  std::vector<uint32_t> old_of_new(nv);
+  renumbering->vertex_new.resize(nv);
+  for (size_t i = 0; i < nv; ++i) {
+    old_of_new[i] = static_cast<uint32_t>(keys[i]);
+    renumbering->vertex_new[old_of_new[i]] = static_cast<uint32_t>(i);
+  }
+  // Faces: a counting sort by the new index of the first corner.
+  std::vector<uint32_t> start(nv + 1, 0);
+  for (const Face& t : input.faces) ++start[renumbering->vertex_new[t[0]] + 1];
+  for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  renumbering->face_new.resize(nf);
+  std::vector<uint32_t> face_old(nf);
+  for (size_t f = 0; f < nf; ++f) {
+    const uint32_t slot = start[renumbering->vertex_new[input.faces[f][0]]]++;
+    renumbering->face_new[f] = slot;
+    face_old[slot] = static_cast<uint32_t>(f);
+  }
+  Mesh out;
+  out.positions.resize(nv);
+  for (size_t i = 0; i < nv; ++i) out.positions[i] = input.positions[old_of_new[i]];
+  if (input.HasNormals()) {
+    out.normals.resize(nv);
+    for (size_t i = 0; i < nv; ++i) out.normals[i] = input.normals[old_of_new[i]];
+  }
+  if (input.HasColors()) {
+    out.colors.resize(nv);
+    for (size_t i = 0; i < nv; ++i) out.colors[i] = input.colors[old_of_new[i]];
+  }
+  out.vertex_scalars.resize(input.vertex_scalars.size());
+  for (size_t k = 0; k < input.vertex_scalars.size(); ++k) {
+    out.vertex_scalars[k].name = input.vertex_scalars[k].name;
+    out.vertex_scalars[k].values.resize(nv);
+    for (size_t i = 0; i < nv; ++i) out.vertex_scalars[k].values[i] = input.vertex_scalars[k].values[old_of_new[i]];
+  }
+  out.faces.resize(nf);
+  for (size_t j = 0; j < nf; ++j) {
+    for (int k = 0; k < 3; ++k) out.faces[j][k] = renumbering->vertex_new[input.faces[face_old[j]][k]];
+  }
+  out.face_scalars.resize(input.face_scalars.size());
+  for (size_t k = 0; k < input.face_scalars.size(); ++k) {
+    out.face_scalars[k].name = input.face_scalars[k].name;
+    out.face_scalars[k].values.resize(nf);
+    for (size_t j = 0; j < nf; ++j) out.face_scalars[k].values[j] = input.face_scalars[k].values[face_old[j]];
+  }
+  return out;
+}
+
 // The working mesh. Vertex v's faces live in "slots": slot s is the span
 // adj[begin[s], begin[s] + count[s]) of the vertex->face CSR built from the
 // input, and next_slot chains the slots of every vertex collapsed into v.
@@ -370,7 +545,7 @@ class Engine {
     const size_t nv = input.NumVertices();
     pos_.resize(nv);
     for (size_t i = 0; i < nv; ++i) pos_[i] = input.positions[i].cast<double>();
-    faces_ = input.faces;
+    faces_.assign(input.faces.begin(), input.faces.end());
     face_dead_.assign(faces_.size(), 0);
     live_faces_ = 0;
     for (size_t f = 0; f < faces_.size(); ++f) {
@@ -387,7 +562,10 @@ class Engine {
     touch_.assign(nv, 0);
     next_slot_.assign(nv, kNone);
     parent_.assign(nv, kNone);
-    quadrics_.resize(nv);
+    // The quadrics order the Garland-Heckbert collapses and measure
+    // max_error; the Lindstrom-Turk cost without an error stop needs none.
+    use_quadrics_ = options.cost == SimplifyCost::kGarlandHeckbert || options.max_error > 0;
+    if (use_quadrics_) quadrics_.resize(nv);
     SetUpAttributes();
     cos_max_normal_change_ = std::cos(options.max_normal_change_deg * std::numbers::pi / 180.0);
     min_quality_ = options.min_triangle_quality;
@@ -423,21 +601,9 @@ class Engine {
     report->num_cells = static_cast<int>(base_cells);
     if (base_cells < 2) return;
     // Morton order of the vertices (10 bits an axis over the bounding box).
-    Vec3d lo = Vec3d::Constant(std::numeric_limits<double>::infinity());
-    Vec3d hi = -lo;
-    for (const Vec3d& p : pos_) {
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
-    }
-    const Vec3d extent = (hi - lo).cwiseMax(Vec3d::Constant(1e-30));
+    const std::vector<uint32_t> codes = MortonCodes(pos_);
     std::vector<std::pair<uint32_t, uint32_t>> order(nv);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 8192), [&](const tbb::blocked_range<size_t>& r) {
-      for (size_t v = r.begin(); v != r.end(); ++v) {
-        const Vec3d u = ((pos_[v] - lo).cwiseQuotient(extent) * 1023.0).cwiseMax(0.0).cwiseMin(1023.0);
-        order[v] = {Morton(static_cast<uint32_t>(u.x()), static_cast<uint32_t>(u.y()), static_cast<uint32_t>(u.z())),
-                    static_cast<uint32_t>(v)};
-      }
-    });
+    for (size_t v = 0; v < nv; ++v) order[v] = {codes[v], static_cast<uint32_t>(v)};
     tbb::parallel_sort(order.begin(), order.end());
     std::vector<uint32_t> rank(nv);
     for (size_t i = 0; i < nv; ++i) rank[order[i].second] = static_cast<uint32_t>(i);
@@ -681,7 +847,9 @@ class Engine {
     return ok;
   }
 
-  Mesh Output(SimplifyReport* report) const;
+  // The result in the order of the original input (`renumbering` maps it to
+  // the engine's input).
+  Mesh Output(const Renumbering& renumbering, const Mesh& original, SimplifyReport* report) const;
 
  private:
   struct CellResult {
@@ -700,16 +868,6 @@ class Engine {
     report->rejected_collapses =
         report->rejected_link + report->rejected_boundary + report->rejected_normal + report->rejected_quality;
   }
-
-  static uint32_t Spread(uint32_t x) {
-    x &= 0x3ff;
-    x = (x | (x << 16)) & 0x030000ff;
-    x = (x | (x << 8)) & 0x0300f00f;
-    x = (x | (x << 4)) & 0x030c30c3;
-    x = (x | (x << 2)) & 0x09249249;
-    return x;
-  }
-  static uint32_t Morton(uint32_t x, uint32_t y, uint32_t z) { return Spread(x) | (Spread(y) << 1) | (Spread(z) << 2); }
 
   void BuildAdjacency() {
     const size_t nv = pos_.size();
@@ -766,7 +924,7 @@ class Engine {
       const Face& t = faces_[f];
       const Vec3d& p0 = pos_[t[0]];
       const Vec3d n = (pos_[t[1]] - p0).cross(pos_[t[2]] - p0);
-      const double len = n.norm();
+      const double len = use_quadrics_ ? n.norm() : 0.0;
       if (len > 0) {
         const Vec3d u = n / len;
         const double area = 0.5 * len;
@@ -799,13 +957,13 @@ class Engine {
       const Vec3d e = pos_[edges[i].w] - pos_[v];
       Vec3d n = e.cross(fn);
       const double len = n.norm();
-      if (len == 0 || boundary_weight_ == 0) continue;
+      if (len == 0 || boundary_weight_ == 0 || !use_quadrics_) continue;
       n /= len;
       q.AddPlane(n, -n.dot(pos_[v]), boundary_weight_ * e.squaredNorm());
     }
     if (count_[v] == 0) flags |= kRemoved;  // isolated vertex: not in the output
     flags_[v] = flags;
-    quadrics_[v] = q;
+    if (use_quadrics_) quadrics_[v] = q;
   }
 
   // Recomputes star_[v] from v's current faces.
@@ -908,11 +1066,11 @@ class Engine {
     }
     const Eigen::Matrix3d hm = (Eigen::Matrix3d() << h[0], h[1], h[2], h[1], h[3], h[4], h[2], h[4], h[5]).finished();
     LtConstraints c;
-    // Volume preservation; its scale is sum |n_t|^2 (the trace of sum n n^T):
-    // a closed star's normals cancel.
+    // Volume preservation; its scale is sum |n_t|^2 (the trace of sum n n^T),
+    // as a closed star's normals cancel.
     c.Add(sums.n, sums.d, sums.h[0] + sums.h[3] + sums.h[5]);
     c.AddObjective(hm, g);
-    if (sums.num_link > 0.5) c.AddObjective(Eigen::Matrix3d::Identity() * sums.num_link, sums.link);
+    if (sums.num_link > 0.5) c.AddScaledIdentityObjective(sums.num_link, sums.link);
     Candidate best;
     Vec3d v;
     if (!c.Solve(&v)) v = 0.5 * (pos_[a] + pos_[b]);
@@ -1073,14 +1231,42 @@ class Engine {
     }
     if (lindstrom_turk_) {
       // Every face of the edge's star changes: its corners other than a and b
-      // lose its old terms here and regain the new ones below.
-      auto remove_old = [&](uint32_t f, bool skip_if_has_a) {
+      // get the difference of its new and old terms in one update, the third
+      // corner of a removed face loses its terms, and a's new star is summed.
+      StarSums sums;
+      auto update = [&](uint32_t f, uint32_t moved, uint32_t other) {
         const Face& t = faces_[f];
-        if (skip_if_has_a && (t[0] == a || t[1] == a || t[2] == a)) return;
-        ChangeCornerStars(t, a, b, -1.0);
+        const Vec3d& p0 = pos_[t[0]];
+        const Vec3d& p1 = pos_[t[1]];
+        const Vec3d& p2 = pos_[t[2]];
+        const Vec3d sum = p0 + p1 + p2;
+        const Vec3d nt = (p1 - p0).cross(p2 - p0);
+        const double dt = nt.dot(p0);
+        if (t[0] == other || t[1] == other || t[2] == other) {
+          if (moved == a) {  // removed; seen once, from a
+            for (uint32_t w : t) {
+              if (w != a && w != b) star_[w].AddTerms(nt, dt, sum - pos_[w], 2, -1.0);
+            }
+          }
+          return;
+        }
+        const Vec3d q0 = t[0] == moved ? p : p0;
+        const Vec3d q1 = t[1] == moved ? p : p1;
+        const Vec3d q2 = t[2] == moved ? p : p2;
+        const Vec3d sum_new = q0 + q1 + q2;
+        const Vec3d nt_new = (q1 - q0).cross(q2 - q0);
+        const double dt_new = nt_new.dot(q0);
+        sums.AddTerms(nt_new, dt_new, sum_new - p, 2, 1.0);
+        StarSums delta;
+        delta.AddTerms(nt_new, dt_new, sum_new, 0, 1.0);
+        delta.AddTerms(nt, dt, sum, 0, -1.0);
+        for (uint32_t w : t) {
+          if (w != moved) star_[w].Add(delta);
+        }
       };
-      ForFaces(a, [&](uint32_t f) { remove_old(f, false); });
-      ForFaces(b, [&](uint32_t f) { remove_old(f, true); });
+      ForFaces(a, [&](uint32_t f) { update(f, a, b); });
+      ForFaces(b, [&](uint32_t f) { update(f, b, a); });
+      star_[a] = sums;
     }
     int removed = 0;
     ForFaces(b, [&](uint32_t f) {
@@ -1125,42 +1311,13 @@ class Engine {
       for (size_t k = 0; k < num_attrs_; ++k) xa[k] = l[0] * x0[k] + l[1] * x1[k] + l[2] * x2[k];
     }
     pos_[a] = p;
-    quadrics_[a].Add(quadrics_[b]);
+    if (use_quadrics_) quadrics_[a].Add(quadrics_[b]);
     flags_[a] |= flags_[b] & kBoundary;
     flags_[b] |= kRemoved;
     parent_[b] = a;
     ++version_[a];
     ++version_[b];
-    if (lindstrom_turk_) {
-      StarSums sums;
-      ForFaces(a, [&](uint32_t f) {
-        const Face& t = faces_[f];
-        ChangeCornerStars(t, a, a, 1.0);
-        const Vec3d& p0 = pos_[t[0]];
-        const Vec3d& p1 = pos_[t[1]];
-        const Vec3d& p2 = pos_[t[2]];
-        sums.AddFace(p0, p1, p2, p0 + p1 + p2 - p, 2, 1.0);
-      });
-      star_[a] = sums;
-    }
     return removed;
-  }
-
-  // Adds (sign +1) or removes (-1) face t's terms to the stars of its
-  // corners other than x and y. Only the cell that owns the collapse touches
-  // them (the corners are neighbours of its interior vertices, so in the
-  // cell), so cells update in parallel; the same face terms are added and
-  // removed, so the sums only gather rounding.
-  void ChangeCornerStars(const Face& t, uint32_t x, uint32_t y, double sign) {
-    const Vec3d& p0 = pos_[t[0]];
-    const Vec3d& p1 = pos_[t[1]];
-    const Vec3d& p2 = pos_[t[2]];
-    const Vec3d sum = p0 + p1 + p2;
-    const Vec3d nt = (p1 - p0).cross(p2 - p0);
-    const double dt = nt.dot(p0);
-    for (uint32_t w : t) {
-      if (w != x && w != y) star_[w].AddTerms(nt, dt, sum - pos_[w], 2, sign);
-    }
   }
 
   // Distinct live neighbours of v.
@@ -1284,17 +1441,17 @@ class Engine {
 
   const SimplifyOptions& options_;
   const Mesh& input_;
-  std::vector<Vec3d> pos_;
-  std::vector<Face> faces_;
+  BigVector<Vec3d> pos_;
+  BigVector<Face> faces_;
   std::vector<uint8_t> face_dead_;
   int64_t live_faces_ = 0;
-  std::vector<uint32_t> begin_, count_, adj_, next_slot_;
+  BigVector<uint32_t> begin_, count_, adj_, next_slot_;
   std::vector<uint32_t> parent_;  // the vertex a removed vertex was collapsed into
   std::vector<uint8_t> flags_;
   std::vector<uint32_t> version_;
   std::vector<uint32_t> touch_;  // Lindstrom-Turk: changes of a vertex's faces by its neighbours' collapses
   std::vector<Quadric> quadrics_;
-  std::vector<StarSums> star_;  // Lindstrom-Turk only
+  BigVector<StarSums> star_;  // Lindstrom-Turk only
   std::vector<uint32_t> region_;
   size_t num_attrs_ = 0;
   std::vector<float> attrs_;
@@ -1302,13 +1459,14 @@ class Engine {
   double min_quality_ = 0;
   double boundary_weight_ = 0;
   bool lindstrom_turk_ = false;
+  bool use_quadrics_ = false;
   tbb::enumerable_thread_specific<Scratch> scratch_;
 };
 
-Mesh Engine::Output(SimplifyReport* report) const {
+Mesh Engine::Output(const Renumbering& renumbering, const Mesh& original, SimplifyReport* report) const {
   Mesh out;
   std::vector<uint32_t> remap(pos_.size(), kNone);
-  for (size_t v = 0; v < pos_.size(); ++v) {
+  for (uint32_t v : renumbering.vertex_new) {
     if (flags_[v] & kRemoved) continue;
     remap[v] = static_cast<uint32_t>(out.positions.size());
     out.positions.push_back(pos_[v].cast<float>());
@@ -1332,7 +1490,7 @@ Mesh Engine::Output(SimplifyReport* report) const {
   }
   out.face_scalars.resize(input_.face_scalars.size());
   for (size_t k = 0; k < out.face_scalars.size(); ++k) out.face_scalars[k].name = input_.face_scalars[k].name;
-  for (size_t f = 0; f < faces_.size(); ++f) {
+  for (uint32_t f : renumbering.face_new) {
     if (face_dead_[f]) continue;
     const Face& t = faces_[f];
     out.faces.push_back({remap[t[0]], remap[t[1]], remap[t[2]]});
@@ -1351,7 +1509,7 @@ Mesh Engine::Output(SimplifyReport* report) const {
       n = len > 0 ? Vec3f(n / len) : Vec3f(0, 0, 1);
     }
   }
-  report->dropped_wedge_uvs = input_.HasWedgeUvs();
+  report->dropped_wedge_uvs = original.HasWedgeUvs();
   return out;
 }
 
@@ -1461,7 +1619,9 @@ Mesh SimplifyMesh(const Mesh& input,
   tbb::task_arena arena(options.num_threads > 0 ? options.num_threads : tbb::task_arena::automatic);
   Mesh out;
   arena.execute([&] {
-    Engine engine(input, options);
+    Renumbering renumbering;
+    const Mesh renumbered = MortonRenumbered(input, &renumbering);
+    Engine engine(renumbered, options);
     const int64_t to_remove = engine.live_faces() - target;
     r.locked_vertices = engine.locked_vertices();
     if (to_remove > 0) {
@@ -1478,7 +1638,7 @@ Mesh SimplifyMesh(const Mesh& input,
     if (progress)
       progress(static_cast<uint64_t>(std::max<int64_t>(0, to_remove)),
                static_cast<uint64_t>(std::max<int64_t>(0, to_remove)));
-    out = engine.Output(&r);
+    out = engine.Output(renumbering, input, &r);
   });
   r.output_vertices = static_cast<int64_t>(out.NumVertices());
   r.output_faces = static_cast<int64_t>(out.NumFaces());

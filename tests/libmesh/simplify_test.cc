@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <array>
 #include <cmath>
 #include <map>
 #include <set>
@@ -485,6 +486,54 @@ TEST(Simplify, KeepsNormalsFaceScalarsAndReportsDroppedUvs) {
   EXPECT_TRUE(out.wedge_uvs.empty());
   out.Validate("out");
   EXPECT_EQ(report.ToJson()["output_faces"], static_cast<int64_t>(out.NumFaces()));
+}
+
+// The engine works on a copy of the input renumbered in Morton order (for
+// memory locality); the output still lists the surviving vertices and faces
+// in input order, each face with its own scalars. The icosphere's vertices
+// are in subdivision order, far from Morton order, so an engine-order output
+// fails every check below.
+TEST(Simplify, KeepsTheInputOrderOfVerticesAndFaces) {
+  Mesh sphere = MakeIcosphere(4);  // 5120 faces, 2562 vertices
+  std::vector<float>& face_id = sphere.AddFaceScalar("face_id");
+  for (size_t f = 0; f < sphere.NumFaces(); ++f) face_id[f] = static_cast<float>(f);
+  SimplifyOptions options;
+  options.ratio = 0.9;  // 256 collapses: most vertices never move
+  const Mesh out = SimplifyMesh(sphere, options);
+  ASSERT_EQ(out.NumFaces(), 4608u);
+  const std::vector<float>& ids = *out.FindFaceScalar("face_id");
+  ASSERT_EQ(ids.size(), out.NumFaces());
+  for (size_t f = 1; f < ids.size(); ++f) EXPECT_LT(ids[f - 1], ids[f]) << f;
+  // A vertex that never moved keeps its input position exactly (the
+  // Lindstrom-Turk placement of a collapse is off the input vertices).
+  std::map<std::array<float, 3>, uint32_t> input_index;
+  for (uint32_t v = 0; v < sphere.NumVertices(); ++v) {
+    const Vec3f& p = sphere.positions[v];
+    input_index[{p.x(), p.y(), p.z()}] = v;
+  }
+  std::vector<int64_t> original(out.NumVertices(), -1);
+  int64_t previous = -1, unmoved = 0;
+  for (size_t v = 0; v < out.NumVertices(); ++v) {
+    const Vec3f& p = out.positions[v];
+    const auto it = input_index.find({p.x(), p.y(), p.z()});
+    if (it == input_index.end()) continue;
+    original[v] = it->second;
+    ++unmoved;
+    EXPECT_GT(original[v], previous) << v;
+    previous = original[v];
+  }
+  EXPECT_GT(unmoved, 1500);
+  // A surviving face with three unmoved corners is its input face, corners
+  // in the same order.
+  int64_t checked = 0;
+  for (size_t f = 0; f < out.NumFaces(); ++f) {
+    const Face& t = out.faces[f];
+    if (original[t[0]] < 0 || original[t[1]] < 0 || original[t[2]] < 0) continue;
+    const Face& in = sphere.faces[static_cast<size_t>(ids[f])];
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(original[t[k]], in[k]) << f;
+    ++checked;
+  }
+  EXPECT_GT(checked, 3000);
 }
 
 TEST(Simplify, BadOptionsNameTheField) {
