@@ -25,6 +25,9 @@ int main(int argc, char** argv) {
   app.add_option("--max_view_angle_deg", options.view_selection.max_view_angle_deg, "degrees");
   app.add_option("--max_split_levels", options.view_selection.max_split_levels, "0 = no splitting");
   app.add_option("--min_split_px", options.view_selection.min_split_px, "pixels");
+  bool no_clip = false;
+  app.add_flag("--no_border_clipping", no_clip, "split faces across photo borders at midpoints only");
+  app.add_option("--min_clip_px", options.view_selection.min_clip_px, "pixels");
   app.add_option("--smoothness", options.view_selection.smoothness_weight, "Potts weight");
   app.add_option("--consistency_weight", options.view_selection.consistency_weight, "0 = off");
   app.add_option("--leveling_smoothness", options.leveling.smoothness, "within-chart weight");
@@ -41,6 +44,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no_seam_leveling", no_leveling, "skip seam leveling");
   CLI11_PARSE(app, argc, argv);
   options.seam_leveling = !no_leveling;
+  if (no_clip) options.view_selection.clip_at_photo_borders = false;
   try {
     const meshloc::mesh::Mesh mesh = meshloc::mesh::ReadMesh(mesh_path);
     const std::clock_t cpu_start = std::clock();

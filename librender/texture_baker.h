@@ -26,15 +26,20 @@
 namespace meshloc::render {
 
 struct TextureOptions {
-  // View selection, splitting at most 3 rounds down to 32 px (not
-  // ViewSelectionOptions' 6 rounds down to 4 px): measured on the synthetic
-  // datasets (docs/TEXTURE.md), the fine splitting made 4-13x the faces,
-  // mostly slivers along photo borders that stay untextured, and lowered
-  // the held-out PSNR.
+  // View selection: faces crossing a photo's border are cut along it
+  // (clip_at_photo_borders), the others seen only in part split at
+  // midpoints for at most 4 rounds down to 16 px (not ViewSelectionOptions'
+  // 6 rounds down to 4 px, which made 4-13x the faces, mostly slivers along
+  // photo borders). Measured on the default synthetic dataset
+  // (docs/TEXTURE.md) against midpoint splits alone at 32 px / 3 rounds:
+  // 16 % fewer faces, the untextured part of the seen area 8.1 -> 5.1 %,
+  // held-out PSNR +0.3 dB raw, +0.1 dB after the gain; midpoint splits
+  // alone at 16 px / 4 rounds made twice the faces for the same area.
   ViewSelectionOptions view_selection = [] {
     ViewSelectionOptions o;
-    o.max_split_levels = 3;
-    o.min_split_px = 32.0;
+    o.max_split_levels = 4;
+    o.min_split_px = 16.0;
+    o.clip_at_photo_borders = true;
     return o;
   }();
   AtlasOptions atlas;

@@ -167,9 +167,11 @@ bool SeesWhole(const Scene& scene,
 }
 
 // How a face is seen by one photo when not whole: -1 when none of its ten
-// sample points is seen (file comment), else its longest projected edge in
-// pixels (infinite when a corner does not project, e.g. behind the camera).
-double SeenInPart(const Scene& scene, const ViewGeometry& view, uint32_t f, double cos_max, ViewStats* stats) {
+// sample points is seen (file comment; inside the image less `margin` px
+// on every side), else its longest projected edge in pixels (infinite when
+// a corner does not project, e.g. behind the camera).
+double SeenInPart(
+    const Scene& scene, const ViewGeometry& view, uint32_t f, double cos_max, double margin, ViewStats* stats) {
   const mesh::Mesh& m = scene.mesh();
   const mesh::Face& face = m.faces[f];
   const Vec3f n = scene.FaceNormal(f);
@@ -210,7 +212,10 @@ double SeenInPart(const Scene& scene, const ViewGeometry& view, uint32_t f, doub
       point += 0.05f * (centroid - point);
       if (!Facing(n, point, view.center, cos_max)) continue;
       const auto p = view.Project(point);
-      if (!p.has_value() || p->x() < 0 || p->y() < 0 || p->x() > view.width || p->y() > view.height) continue;
+      if (!p.has_value() || p->x() < margin || p->y() < margin || p->x() > view.width - margin ||
+          p->y() > view.height - margin) {
+        continue;
+      }
       stats->rays += 1;
       if (Unoccluded(scene.rtc_scene(), view.center, point)) return size;
     }
@@ -531,6 +536,7 @@ void ViewSelectionOptions::Check() const {
               "must be in [0, 1000]");
   ThrowUnless(max_split_levels >= 0 && max_split_levels <= 16, {"", -1, "max_split_levels"}, "must be in [0, 16]");
   ThrowUnless(std::isfinite(min_split_px) && min_split_px > 0, {"", -1, "min_split_px"}, "must be > 0");
+  ThrowUnless(std::isfinite(min_clip_px) && min_clip_px > 0, {"", -1, "min_clip_px"}, "must be > 0");
   ThrowUnless(max_cycles >= 1, {"", -1, "max_cycles"}, "must be >= 1");
   ThrowUnless(std::isfinite(outlier_threshold) && outlier_threshold > 0, {"", -1, "outlier_threshold"}, "must be > 0");
   ThrowUnless(std::isfinite(consistency_weight) && consistency_weight >= 0 && consistency_weight <= 100,
@@ -554,6 +560,8 @@ Json ViewSelectionOptions::ToJson() const {
               {"border_px", border_px},
               {"max_split_levels", max_split_levels},
               {"min_split_px", min_split_px},
+              {"clip_at_photo_borders", clip_at_photo_borders},
+              {"min_clip_px", min_clip_px},
               {"smoothness_weight", smoothness_weight},
               {"max_cycles", max_cycles},
               {"consistency_weight", consistency_weight},
@@ -568,6 +576,7 @@ Json ViewSelectionOptions::ToJson() const {
 Json ViewSelectionReport::ToJson() const {
   return Json{{"input_faces", input_faces},
               {"split_levels", split_levels},
+              {"clipped_faces", clipped_faces},
               {"refined_faces", refined_faces},
               {"seen_faces", seen_faces},
               {"seen_whole_faces", seen_whole_faces},
@@ -906,27 +915,142 @@ enum class Sight : uint8_t {
   kUnseen,       // no photo sees any of its sample points
   kWhole,        // a photo sees it whole (a candidate geometrically)
   kPartSmall,    // seen only in part, too small to split further
-  kPartToSplit,  // seen only in part, large enough to split
+  kPartToSplit,  // seen only in part, large enough to split at midpoints
+  kPartToClip,   // seen only in part, to be cut along a photo's border
 };
 
+// Where a face is cut along a photo's border: per edge k (corner k to
+// corner k + 1), the parameter of the cut point from corner k, or a negative
+// value for an edge that is not cut.
+struct Cut {
+  float t[3] = {-1.0f, -1.0f, -1.0f};
+};
+
+// True when `point` of a face of normal `n` is in front of the camera,
+// faces it within the angle and projects at least `margin` px inside the
+// image.
+bool InsideView(const ViewGeometry& view, const Vec3f& n, const Vec3f& point, double cos_max, double margin) {
+  if (!Facing(n, point, view.center, cos_max)) return false;
+  const auto p = view.Project(point);
+  return p.has_value() && p->x() >= margin && p->y() >= margin && p->x() <= view.width - margin &&
+         p->y() <= view.height - margin;
+}
+
+// The cut of face f along the border of `view`, for a face with one or two
+// corners inside it (`in`): on each edge with one end inside, the last
+// point inside found by bisection along the edge (the projection need not
+// be a pinhole's, and a corner may be behind the camera). Returns false,
+// making no cut, when the pieces would be slivers (below).
+bool BorderCut(const mesh::Mesh& m,
+               const Vec3f& n,
+               const ViewGeometry& view,
+               uint32_t f,
+               const bool in[3],
+               double cos_max,
+               double margin,
+               Cut* cut) {
+  for (int k = 0; k < 3; ++k) {
+    if (in[k] == in[(k + 1) % 3]) continue;
+    const Vec3f a = m.positions[m.faces[f][k]];
+    const Vec3f b = m.positions[m.faces[f][(k + 1) % 3]];
+    float lo = 0.0f;  // same side as corner k
+    float hi = 1.0f;  // same side as corner k + 1
+    for (int i = 0; i < 24; ++i) {
+      const float mid = 0.5f * (lo + hi);
+      (InsideView(view, n, a + mid * (b - a), cos_max, margin) == in[k] ? lo : hi) = mid;
+    }
+    cut->t[k] = in[k] ? lo : hi;
+  }
+  // Cut points within 5 % of a corner: the cut passes (nearly) through that
+  // corner. Both crossing edges cut properly: cut both (3 pieces). One cut
+  // properly and the other's point at the corner opposite it (a corner on
+  // the border, e.g. of a piece an earlier cut made): cut that edge only,
+  // the line from its point to that corner (2 pieces).
+  int proper = 0;
+  int proper_edge = -1;
+  int near_corner = -1;
+  for (int k = 0; k < 3; ++k) {
+    if (cut->t[k] < 0.0f) continue;
+    if (cut->t[k] >= 0.05f && cut->t[k] <= 0.95f) {
+      ++proper;
+      proper_edge = k;
+    } else {
+      near_corner = cut->t[k] < 0.05f ? k : (k + 1) % 3;
+      cut->t[k] = -1.0f;
+    }
+  }
+  return proper == 2 || (proper == 1 && near_corner == (proper_edge + 2) % 3);
+}
+
 // How the photos see face f (see Sight); `size` of a partial view is the
-// face's longest projected edge there.
+// face's longest projected edge there. Sets *cut for kPartToClip.
 Sight ClassifyFace(const Scene& scene,
                    const std::vector<ViewGeometry>& views,
                    uint32_t f,
                    const ViewSelectionOptions& options,
+                   Cut* cut,
                    ViewStats* stats) {
   const double cos_max = std::cos(options.max_view_angle_deg * std::numbers::pi / 180.0);
+  // Cut points lie half a pixel inside the candidates' border, so that the
+  // inner piece projects inside it despite rounding.
+  const double margin = options.border_px + 0.5;
+  // With cuts, a sample point in that outer strip does not count as seen:
+  // no piece there can become a candidate, and the pieces outside a cut
+  // (whose corners lie on it) would otherwise be split on at midpoints.
+  const double part_margin = options.clip_at_photo_borders ? margin : 0.0;
+  const mesh::Mesh& m = scene.mesh();
+  const Vec3f n = scene.FaceNormal(f);
   Sight sight = Sight::kUnseen;
-  for (const ViewGeometry& view : views) {
+  int clip_view = -1;
+  int clip_inside = 0;
+  bool clip_in[3] = {false, false, false};
+  for (size_t v = 0; v < views.size(); ++v) {
+    const ViewGeometry& view = views[v];
     Eigen::Vector2d px[3];
     if (SeesWhole(scene, view, f, options, px, stats)) return Sight::kWhole;
+    if (options.clip_at_photo_borders && n.squaredNorm() >= 0.5f) {
+      bool in[3];
+      int corners_in = 0;
+      for (int k = 0; k < 3; ++k) {
+        in[k] = InsideView(view, n, m.positions[m.faces[f][k]], cos_max, margin);
+        corners_in += in[k];
+      }
+      if (corners_in == 1 || corners_in == 2) {
+        // The photo that holds the most of the face: count the sample
+        // points of SeenInPart inside it (no rays; occlusion is checked for
+        // the chosen photo only).
+        const Vec3f c0 = m.positions[m.faces[f][0]];
+        const Vec3f c1 = m.positions[m.faces[f][1]];
+        const Vec3f c2 = m.positions[m.faces[f][2]];
+        const Vec3f centroid = (c0 + c1 + c2) / 3.0f;
+        int inside = 0;
+        for (int i = 0; i <= 3; ++i) {
+          for (int j = 0; i + j <= 3; ++j) {
+            Vec3f point = (1.0f - i / 3.0f - j / 3.0f) * c0 + (i / 3.0f) * c1 + (j / 3.0f) * c2;
+            point += 0.05f * (centroid - point);
+            inside += InsideView(view, n, point, cos_max, margin);
+          }
+        }
+        if (inside > clip_inside) {
+          clip_inside = inside;
+          clip_view = static_cast<int>(v);
+          std::copy(in, in + 3, clip_in);
+        }
+      }
+    }
     if (sight == Sight::kPartToSplit) continue;  // still looking for a whole view
-    const double size = SeenInPart(scene, view, f, cos_max, stats);
+    const double size = SeenInPart(scene, view, f, cos_max, part_margin, stats);
     if (size >= options.min_split_px) {
       sight = Sight::kPartToSplit;
     } else if (size >= 0.0) {
       sight = Sight::kPartSmall;
+    }
+  }
+  if (clip_view >= 0 && SeenInPart(scene, views[clip_view], f, cos_max, part_margin, stats) >= options.min_clip_px) {
+    Cut c;
+    if (BorderCut(m, n, views[clip_view], f, clip_in, cos_max, margin, &c)) {
+      *cut = c;
+      return Sight::kPartToClip;
     }
   }
   return sight;
@@ -936,37 +1060,49 @@ uint64_t EdgeKey(uint32_t a, uint32_t b) {
   return (uint64_t{std::min(a, b)} << 32) | std::max(a, b);
 }
 
-// New vertex at the midpoint of (a, b), every vertex attribute interpolated.
-uint32_t AddMidpoint(mesh::Mesh* m, uint32_t a, uint32_t b) {
+// New vertex at (1 - t) a + t b on edge (a, b), every vertex attribute
+// interpolated (t = 1/2 gives exactly the midpoint).
+uint32_t AddEdgePoint(mesh::Mesh* m, uint32_t a, uint32_t b, float t) {
   const uint32_t v = static_cast<uint32_t>(m->positions.size());
-  m->positions.push_back(0.5f * (m->positions[a] + m->positions[b]));
+  const float s = 1.0f - t;
+  m->positions.push_back(s * m->positions[a] + t * m->positions[b]);
   if (!m->normals.empty()) {
-    const Vec3f n = m->normals[a] + m->normals[b];
+    const Vec3f n = s * m->normals[a] + t * m->normals[b];
     m->normals.push_back(n.squaredNorm() > 0 ? Vec3f(n.normalized()) : m->normals[a]);
   }
   if (!m->colors.empty()) {
     mesh::Rgb8 c;
-    for (int k = 0; k < 3; ++k) c[k] = static_cast<uint8_t>((int(m->colors[a][k]) + m->colors[b][k] + 1) / 2);
+    for (int k = 0; k < 3; ++k) {
+      c[k] = static_cast<uint8_t>(std::lround(s * float(m->colors[a][k]) + t * float(m->colors[b][k])));
+    }
     m->colors.push_back(c);
   }
-  for (mesh::NamedScalar& s : m->vertex_scalars) s.values.push_back(0.5f * (s.values[a] + s.values[b]));
+  for (mesh::NamedScalar& sc : m->vertex_scalars) sc.values.push_back(s * sc.values[a] + t * sc.values[b]);
   return v;
 }
 
-// One round of conforming midpoint splits: every edge of a marked face is
-// split; each face is re-triangulated by the edges of it that are split.
-// Returns the faces that changed (the pieces, old indices and appended).
-std::vector<uint32_t> SplitFaces(const std::vector<uint8_t>& marked, RefinedMesh* r) {
+// One round of conforming splits: every edge of a face marked kPartToSplit
+// is split at its midpoint, the cut edges of a face marked kPartToClip at
+// its cut points (an edge two faces would split takes a cut point before a
+// midpoint, then the point of the first face in index order, so a midpoint
+// split beside a cut does not move the cut off the border); each face is
+// re-triangulated by the edges of it that are split. Returns the faces that
+// changed (the pieces, old indices and appended).
+std::vector<uint32_t> SplitFaces(const std::vector<Sight>& marked, const std::vector<Cut>& cuts, RefinedMesh* r) {
   mesh::Mesh& m = r->mesh;
   std::unordered_map<uint64_t, uint32_t> midpoint;
   const uint32_t nf = static_cast<uint32_t>(m.NumFaces());
-  for (uint32_t f = 0; f < nf; ++f) {
-    if (!marked[f]) continue;
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t a = m.faces[f][k];
-      const uint32_t b = m.faces[f][(k + 1) % 3];
-      const auto [it, inserted] = midpoint.try_emplace(EdgeKey(a, b), 0u);
-      if (inserted) it->second = AddMidpoint(&m, a, b);
+  for (const Sight pass : {Sight::kPartToClip, Sight::kPartToSplit}) {
+    for (uint32_t f = 0; f < nf; ++f) {
+      if (marked[f] != pass) continue;
+      for (int k = 0; k < 3; ++k) {
+        const float t = pass == Sight::kPartToSplit ? 0.5f : cuts[f].t[k];
+        if (t < 0.0f) continue;
+        const uint32_t a = m.faces[f][k];
+        const uint32_t b = m.faces[f][(k + 1) % 3];
+        const auto [it, inserted] = midpoint.try_emplace(EdgeKey(a, b), 0u);
+        if (inserted) it->second = AddEdgePoint(&m, a, b, t);
+      }
     }
   }
   std::vector<uint32_t> changed;
@@ -1035,40 +1171,48 @@ RefinedMesh RefineForViews(const mesh::Mesh& mesh,
   r.source_face.resize(mesh.NumFaces());
   std::iota(r.source_face.begin(), r.source_face.end(), 0u);
   std::vector<Sight> sight(mesh.NumFaces(), Sight::kUnseen);
+  std::vector<Cut> cuts(mesh.NumFaces());
   std::vector<uint32_t> dirty(mesh.NumFaces());
   std::iota(dirty.begin(), dirty.end(), 0u);
   SceneOptions scene_options;
   scene_options.num_threads = options.num_threads;
   tbb::task_arena arena(options.num_threads > 0 ? options.num_threads : tbb::task_arena::automatic);
   uint64_t levels = 0;
+  uint64_t clipped = 0;
   for (int level = 0;; ++level) {
     sight.resize(r.mesh.NumFaces(), Sight::kUnseen);
+    cuts.resize(r.mesh.NumFaces());
     {
       const Scene scene(r.mesh, scene_options, source);
       arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, dirty.size(), 64),
-                          [&](const tbb::blocked_range<size_t>& range) {
-                            ViewStats stats;
-                            for (size_t i = range.begin(); i < range.end(); ++i) {
-                              sight[dirty[i]] = ClassifyFace(scene, geometry, dirty[i], options, &stats);
-                            }
-                          });
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, dirty.size(), 64), [&](const tbb::blocked_range<size_t>& range) {
+              ViewStats stats;
+              for (size_t i = range.begin(); i < range.end(); ++i) {
+                sight[dirty[i]] = ClassifyFace(scene, geometry, dirty[i], options, &cuts[dirty[i]], &stats);
+              }
+            });
       });
     }
     if (level >= options.max_split_levels) break;
-    std::vector<uint8_t> marked(r.mesh.NumFaces(), 0);
+    std::vector<Sight> marked(r.mesh.NumFaces(), Sight::kUnseen);
     bool any = false;
     for (uint32_t f : dirty) {
-      if (sight[f] == Sight::kPartToSplit) marked[f] = any = true;
+      if (sight[f] == Sight::kPartToSplit || sight[f] == Sight::kPartToClip) {
+        marked[f] = sight[f];
+        any = true;
+        clipped += sight[f] == Sight::kPartToClip;
+      }
     }
     if (!any) break;
-    dirty = SplitFaces(marked, &r);
+    dirty = SplitFaces(marked, cuts, &r);
     std::sort(dirty.begin(), dirty.end());
     ++levels;
   }
   if (report != nullptr) {
     report->input_faces = mesh.NumFaces();
     report->split_levels = levels;
+    report->clipped_faces = clipped;
     report->refined_faces = r.mesh.NumFaces();
     report->seen_faces = report->seen_whole_faces = 0;
     report->seen_area = report->seen_whole_area = 0.0;

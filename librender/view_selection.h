@@ -13,7 +13,10 @@
 //     max_split_levels rounds are done. "Seen in part" means one of ten
 //     sample points (the barycentric grid of step 1/3, moved 5 % towards the
 //     centroid) lies inside the image, in front of the camera, within
-//     max_view_angle_deg and unoccluded.
+//     max_view_angle_deg and unoccluded. With clip_at_photo_borders, a face
+//     crossing a photo's border is instead cut along it (one conforming cut,
+//     its cut points found by bisection along the edges), and sample points
+//     within border_px + 0.5 px of the border do not count as seen.
 //  1. ComputeViewCandidates streams the photos (one decoded image per worker
 //     thread at a time) and lists, per photo, the faces it sees with a
 //     quality: a face is a candidate of a photo only when it is in front of
@@ -99,8 +102,22 @@ struct ViewSelectionOptions {
   // A face seen only in part is split while its longest projected edge, in a
   // photo that sees part of it, is at least this long, pixels > 0 (pieces
   // smaller than this along a photo's border stay with the vertex colors).
-  // TextureOptions (the bake, ml-texture) uses 3 levels and 32 px instead.
+  // TextureOptions (the bake, ml-texture) uses 4 levels and 16 px instead,
+  // with clip_at_photo_borders.
   double min_split_px = 4.0;
+  // Cut a face seen only in part exactly along the border of the photo that
+  // sees most of it (of the photos whose border it crosses, the one whose
+  // image holds the most of its ten sample points, the first in photo order
+  // on ties), instead of at edge midpoints: one conforming cut (the face
+  // into 3 pieces, or 2 through a corner on the border; its neighbours
+  // across the cut edges into 2) makes the inner
+  // piece seen whole by that photo, where midpoint splits need a round per
+  // halving of the untextured strip along the border. Faces seen in part
+  // for other reasons (occlusion) are still split at midpoints. Cuts are
+  // made while the face's longest projected edge in that photo is at least
+  // min_clip_px (> 0). TextureOptions (the bake) turns it on.
+  bool clip_at_photo_borders = false;
+  double min_clip_px = 4.0;
   // Added to the mean gradient magnitude, gray levels (0..255) per pixel, >= 0.
   double gradient_floor = 1.0;
   // A face's projected corners must lie at least this far inside the image,
@@ -169,6 +186,7 @@ struct ViewSelectionReport {
   // RefineForViews.
   uint64_t input_faces = 0;
   uint64_t split_levels = 0;      // rounds that split something
+  uint64_t clipped_faces = 0;     // faces cut along a photo's border (over all rounds)
   uint64_t refined_faces = 0;     // faces after refinement
   uint64_t seen_faces = 0;        // faces of the refined mesh some photo sees whole or in part
   uint64_t seen_whole_faces = 0;  // faces some photo sees whole (can be textured)

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <iostream>
 #include <map>
 #include <set>
 
@@ -202,6 +203,74 @@ TEST(RefineForViews, SplitsFacesAcrossThePhotoBorderConformingly) {
   // (the rest are pieces along the border: legs of 2 m / 2^5 = 6 cm, 2 px).
   EXPECT_GT(report.seen_whole_area, 0.9 * 9.0);
   EXPECT_LE(report.seen_whole_area, 9.0 + 1e-3);
+}
+
+// The same floor cut along the photo's border: one cut per face crossing
+// it leaves (up to the cut points kept 5 % from the corners) no strip along
+// the border, with far fewer faces than five rounds of midpoint splits.
+TEST(RefineForViews, ClipsFacesAlongThePhotoBorder) {
+  mesh::Mesh floor = test_scenes::MakeGrid(-2, 2, -2, 2, 0.0f, 2);
+  for (mesh::Face& f : floor.faces) std::swap(f[1], f[2]);  // facing -z, the camera
+  floor.colors.assign(floor.positions.size(), mesh::Rgb8{100, 150, 200});
+  TextureView view;
+  view.name = "v";
+  view.camera = test_scenes::MakePinhole(100, 100, 100.0);  // +-1.5 m at 3 m
+  view.cam_from_world = test_scenes::LookingDownZ({0, 0, -3});
+  ViewSelectionOptions options;
+  options.num_threads = 1;
+  options.max_split_levels = 5;
+  ViewSelectionReport midpoint_report;
+  const RefinedMesh midpoints = RefineForViews(floor, {view}, options, &midpoint_report);
+  options.clip_at_photo_borders = true;
+  ViewSelectionReport report;
+  const RefinedMesh r = RefineForViews(floor, {view}, options, &report);
+  const mesh::Mesh& m = r.mesh;
+  ASSERT_EQ(r.source_face.size(), m.NumFaces());
+  ASSERT_EQ(m.colors.size(), m.positions.size());
+  EXPECT_GT(report.clipped_faces, 0u);
+  EXPECT_LT(m.NumFaces(), midpoints.mesh.NumFaces() / 2);
+  double area = 0.0;
+  std::map<std::pair<uint32_t, uint32_t>, int> edge_uses;
+  for (uint32_t f = 0; f < m.NumFaces(); ++f) {
+    const auto& face = m.faces[f];
+    const mesh::Vec3f n =
+        (m.positions[face[1]] - m.positions[face[0]]).cross(m.positions[face[2]] - m.positions[face[0]]);
+    EXPECT_LT(n.z(), 0.0f) << "face " << f << " flipped";
+    area += 0.5 * n.norm();
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = face[k], b = face[(k + 1) % 3];
+      ++edge_uses[{std::min(a, b), std::max(a, b)}];
+    }
+  }
+  EXPECT_NEAR(area, 16.0, 1e-4);
+  for (const auto& [edge, uses] : edge_uses) {
+    EXPECT_LE(uses, 2);
+    if (uses == 1) {
+      const mesh::Vec3f mid = 0.5f * (m.positions[edge.first] + m.positions[edge.second]);
+      EXPECT_NEAR(std::max(std::abs(mid.x()), std::abs(mid.y())), 2.0f, 1e-5f) << "inner edge used once";
+    }
+  }
+  // New vertices interpolate the (constant) vertex colors exactly.
+  for (const mesh::Rgb8& c : m.colors) EXPECT_EQ(c, (mesh::Rgb8{100, 150, 200}));
+  // The cut lies 1.5 px (1.5 * 3 cm) inside the image border at |x|, |y| =
+  // 1.5 m, so the pieces seen whole cover the 9 m^2 but for a strip of
+  // 4.5 cm along its 12 m perimeter (0.54 m^2), and more of it than the
+  // midpoint splits' pieces do.
+  EXPECT_GT(report.seen_whole_area, 9.0 - 0.6);
+  EXPECT_GT(report.seen_whole_area, midpoint_report.seen_whole_area);
+  EXPECT_LE(report.seen_whole_area, 9.0 + 1e-3);
+  // Every new vertex lies on the cut lines, but where a face's edge passes
+  // through the image's corner region with both ends outside (the
+  // diagonals of two quads): those faces are split at midpoints.
+  for (size_t v = floor.positions.size(); v < m.positions.size(); ++v) {
+    const mesh::Vec3f& p = m.positions[v];
+    const float d = std::max(std::abs(p.x()), std::abs(p.y()));
+    const bool on_cut = std::abs(d - 1.455f) < 2e-3f;
+    const bool near_image_corner = std::abs(p.x()) >= 1.0f && std::abs(p.y()) >= 1.0f;
+    EXPECT_TRUE(on_cut || near_image_corner) << "vertex " << v << " at " << p.transpose();
+  }
+  std::cout << "faces: midpoints " << midpoints.mesh.NumFaces() << ", cuts " << m.NumFaces() << "; seen whole "
+            << midpoint_report.seen_whole_area << " vs " << report.seen_whole_area << " m^2\n";
 }
 
 TEST(ViewSelectionOptions, CheckNamesTheField) {
