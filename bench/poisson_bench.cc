@@ -25,7 +25,7 @@
 //   e.g. the closing surfaces of an open scan, which no engine constrains).
 // Measures; asserts nothing.
 //
-//   poisson_bench [--points N] [--depths 8,10,12] [--threads 1] [--data DIR]
+//   poisson_bench [--points N] [--depths 8,10,12] [--threads 1] [--repeat 1] [--data DIR]
 //                 [--work DIR] [--engines native,colmap] [--fused PLY [--gt MESH]]
 //                 [--inputs sphere,kitten.xyz,building.ply,fused] [--samples N]
 // DIR defaults: $MESHLOC_TESTDATA (CGAL's kitten.xyz and building.ply are
@@ -38,7 +38,11 @@
 // distances are reported without rerunning it. A mesh our strict PLY reader
 // rejects (COLMAP's PoissonRecon 8 writes a few NaN vertices at depth 12 on
 // the synthetic fused.ply) is read through CGAL instead, without the faces
-// that touch a non-finite vertex (counted in the cost table).
+// that touch a non-finite vertex (counted in the cost table). --repeat N
+// runs the selected engines N times, interleaved, and keeps each engine's
+// run with the least CPU time (the machine is shared: best of N). The cost
+// table notes the 1-minute load average at the start of each kept run and
+// the phase of the native run during which its peak memory was reached.
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
@@ -220,6 +224,8 @@ struct Run {
   int depth = 0;
   bool earlier = false;  // read back from the work folder, not run now
   double wall_s = -1, cpu_s = -1, peak_mb = -1;
+  double load = -1;        // 1-minute load average when the run started (-1: not recorded)
+  std::string peak_phase;  // the native report's phase during which the peak memory was reached
   size_t vertices = 0, faces = 0;
   double file_mb = 0;
   int reached_depth = -1, tree_depth = -1;  // from the native report (0 or absent: unknown)
@@ -261,6 +267,8 @@ void WriteNoisySphere(size_t n, double sigma, const std::string& path) {
   mesh::WritePlyPointCloud(cloud, path);
 }
 
+constexpr const char* kLoadKey = "Load average (1 min) at start: ";
+
 double Field(const std::string& output, const std::string& key) {
   const size_t at = output.find(key);
   if (at == std::string::npos) return -1;
@@ -285,6 +293,29 @@ void ParseTime(const std::string& output, Run* r) {
   r->wall_s = ElapsedSeconds(output);
   r->cpu_s = Field(output, "User time (seconds): ") + Field(output, "System time (seconds): ");
   r->peak_mb = Field(output, "Maximum resident set size (kbytes): ") / 1024.0;
+  r->load = Field(output, kLoadKey);
+}
+
+// The 1-minute load average, recorded beside every run (the machine is
+// shared: CPU times are comparable only at similar load).
+double LoadAverage() {
+  std::ifstream in("/proc/loadavg");
+  double load = -1;
+  in >> load;
+  return load;
+}
+
+// The phase whose end first shows the process's final peak resident memory
+// (peak_memory_bytes_after holds the running maximum after each phase).
+std::string PeakPhase(const meshloc::Json& report) {
+  if (!report.contains("peak_memory_bytes_after") || !report.contains("seconds")) return "";
+  const size_t peak = report.value("peak_memory_bytes", size_t{0});
+  const auto& after = report["peak_memory_bytes_after"];
+  // The phases in the order they ran (the JSON object is sorted by name).
+  for (const char* phase : {"setup", "octree", "solve", "extract", "attributes", "trim"}) {
+    if (after.contains(phase) && after[phase].get<size_t>() >= peak) return phase;
+  }
+  return "";
 }
 
 std::string ReadText(const fs::path& path) {
@@ -319,6 +350,7 @@ int main(int argc, char** argv) {
   fs::path fused, gt;
   std::vector<std::string> engines = {"native", "colmap"};
   int threads = 1;
+  int repeat = 1;
   const char* env_data = std::getenv("MESHLOC_TESTDATA");
   fs::path data = env_data ? env_data : "";
   const char* tmp = std::getenv("TMPDIR");
@@ -336,6 +368,8 @@ int main(int argc, char** argv) {
       for (const auto& d : Split(value())) depths.push_back(std::stoi(d));
     } else if (a == "--threads")
       threads = std::stoi(value());
+    else if (a == "--repeat")
+      repeat = std::max(1, std::stoi(value()));
     else if (a == "--data")
       data = value();
     else if (a == "--work")
@@ -423,14 +457,15 @@ int main(int argc, char** argv) {
     for (int depth : depths) {
       std::map<std::string, std::unique_ptr<Surface>> surfaces;
       std::map<std::string, std::vector<K::Point_3>> mesh_samples, near_samples;
-      for (const std::string engine : {"native", "colmap"}) {
-        Run r;
-        r.input = label;
-        r.engine = engine;
-        r.depth = depth;
-        const fs::path out = work / (label + "_" + engine + "_" + std::to_string(depth) + ".ply");
-        const fs::path time_file = out.string() + ".time";
-        if (std::find(engines.begin(), engines.end(), engine) != engines.end()) {
+      // The selected engines run `repeat` times, interleaved (so both see
+      // the same spread of machine load); the run with the least CPU time
+      // counts (the outputs are deterministic, so the mesh is the same).
+      std::map<std::string, std::string> best_output;
+      std::map<std::string, double> best_cpu;
+      for (int round = 0; round < repeat; ++round) {
+        for (const std::string engine : {"native", "colmap"}) {
+          if (std::find(engines.begin(), engines.end(), engine) == engines.end()) continue;
+          const fs::path out = work / (label + "_" + engine + "_" + std::to_string(depth) + ".ply");
           const std::vector<std::string> cmd = {"/usr/bin/time",
                                                 "-v",
                                                 (bin / "ml-poisson").string(),
@@ -447,13 +482,34 @@ int main(int argc, char** argv) {
                                                 std::to_string(threads),
                                                 "--color",
                                                 "0"};
-          const meshloc::ProcessResult result = meshloc::RunProcess(cmd);
+          const double load = LoadAverage();
+          meshloc::ProcessResult result = meshloc::RunProcess(cmd);
           if (result.exit_code != 0) {
             std::cerr << "poisson_bench: " << meshloc::CommandLine(cmd) << " failed:\n" << result.output << "\n";
             continue;
           }
-          std::ofstream(time_file) << result.output;
-          ParseTime(result.output, &r);
+          result.output += std::string("\n") + kLoadKey + std::to_string(load) + "\n";
+          Run timing;
+          ParseTime(result.output, &timing);
+          std::cerr << label << " d" << depth << " " << engine << " round " << round + 1 << ": " << timing.cpu_s
+                    << " s cpu, load " << load << "\n";
+          if (!best_cpu.count(engine) || timing.cpu_s < best_cpu[engine]) {
+            best_cpu[engine] = timing.cpu_s;
+            best_output[engine] = result.output;
+          }
+        }
+      }
+      for (const std::string engine : {"native", "colmap"}) {
+        Run r;
+        r.input = label;
+        r.engine = engine;
+        r.depth = depth;
+        const fs::path out = work / (label + "_" + engine + "_" + std::to_string(depth) + ".ply");
+        const fs::path time_file = out.string() + ".time";
+        if (std::find(engines.begin(), engines.end(), engine) != engines.end()) {
+          if (!best_output.count(engine)) continue;  // failed
+          std::ofstream(time_file) << best_output[engine];
+          ParseTime(best_output[engine], &r);
         } else if (fs::exists(out) && fs::exists(time_file)) {
           r.earlier = true;
           ParseTime(ReadText(time_file), &r);
@@ -465,6 +521,7 @@ int main(int argc, char** argv) {
           const meshloc::Json j = meshloc::ReadJsonFile(report.string());
           r.reached_depth = j.value("reached_depth", -1);
           r.tree_depth = j.value("tree_depth", -1);
+          r.peak_phase = PeakPhase(j);
         }
         r.file_mb = static_cast<double>(fs::file_size(out)) / (1024.0 * 1024.0);
         const mesh::Mesh m = ReadMeshLeniently(out.string(), &r.dropped_faces);
@@ -528,12 +585,12 @@ int main(int argc, char** argv) {
 
   std::printf("Cost (wall and CPU s, peak MB: /usr/bin/time -v around ml-poisson; * = read back from --work)\n\n");
   std::printf(
-      "| input | depth | engine | wall s | cpu s | peak MB | vertices | faces | file MB | reached / tree depth | "
-      "faces dropped (NaN) |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "| input | depth | engine | wall s | cpu s | peak MB | peak during | vertices | faces | file MB | reached / tree "
+      "depth | faces dropped (NaN) | load |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Run& r : runs) {
     std::printf(
-        "| %s | %d | %s%s | %.2f | %.2f | %.0f | %zu | %zu | %.1f | %s | %s |\n",
+        "| %s | %d | %s%s | %.2f | %.2f | %.0f | %s | %zu | %zu | %.1f | %s | %s | %s |\n",
         r.input.c_str(),
         r.depth,
         r.engine.c_str(),
@@ -541,11 +598,24 @@ int main(int argc, char** argv) {
         r.wall_s,
         r.cpu_s,
         r.peak_mb,
+        r.peak_phase.c_str(),
         r.vertices,
         r.faces,
         r.file_mb,
         r.reached_depth <= 0 ? "" : (std::to_string(r.reached_depth) + " / " + std::to_string(r.tree_depth)).c_str(),
-        r.dropped_faces == 0 ? "" : std::to_string(r.dropped_faces).c_str());
+        r.dropped_faces == 0 ? "" : std::to_string(r.dropped_faces).c_str(),
+        Number(r.load, "%.1f").c_str());
+  }
+  // Native / colmap per input and depth: the goals are CPU <= 0.5 and peak
+  // memory <= 1.
+  std::printf(
+      "\nNative / colmap (CPU time, peak memory)\n\n| input | depth | cpu ratio | peak ratio |\n|---|---|---|---|\n");
+  for (const Run& n : runs) {
+    if (n.engine != "native") continue;
+    for (const Run& c : runs) {
+      if (c.engine != "colmap" || c.input != n.input || c.depth != n.depth || c.cpu_s <= 0 || c.peak_mb <= 0) continue;
+      std::printf("| %s | %d | %.2f | %.2f |\n", n.input.c_str(), n.depth, n.cpu_s / c.cpu_s, n.peak_mb / c.peak_mb);
+    }
   }
   std::printf(
       "\nAccuracy (world units; %zu surface samples per mesh; vertex error = |‖v‖ − 1| on the sphere; "

@@ -1,5 +1,7 @@
 #include "libmesh/poisson_extract.h"
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <array>
 #include <cassert>
@@ -72,7 +74,62 @@ class FlatKeyMap {
   size_t size_ = 0;
 };
 
-struct Empty {};
+// A direct-mapped cache of the corner values: a value evicted by a
+// colliding key is computed again the next time, bit for bit the same (it
+// is read from the solution), so the cache bounds the memory without
+// changing the output. The extraction walks the surface breadth first, so a
+// value is reused within a short window (the leaves around the front): an
+// unbounded map of every evaluated corner was the extraction's largest table
+// (67 MB for the 2.5 M corners of the 300 k sphere at depth 10).
+class CornerValueCache {
+ public:
+  static constexpr uint64_t kEmpty = ~uint64_t{0};
+
+  explicit CornerValueCache(size_t capacity) : entries_(capacity, Entry{kEmpty, 0.0}) {
+    assert((capacity & (capacity - 1)) == 0);
+  }
+  const double* Find(uint64_t key) const {
+    const Entry& e = entries_[Slot(key)];
+    return e.key == key ? &e.value : nullptr;
+  }
+  void Insert(uint64_t key, double value) { entries_[Slot(key)] = {key, value}; }
+
+ private:
+  struct Entry {
+    uint64_t key;
+    double value;
+  };
+  // The low bits of the Morton key, folded with the high ones: the corners
+  // of one leaf and of its neighbours land in nearby slots (the lookups are
+  // mostly cache misses), while far-apart corners that share their low
+  // bits, and the corners of coarse leaves (whose low bits are zero),
+  // spread over the table.
+  size_t Slot(uint64_t key) const {
+    return static_cast<size_t>(key ^ (key >> 20) ^ (key >> 40)) & (entries_.size() - 1);
+  }
+  std::vector<Entry> entries_;
+};
+
+// One bit per node of every depth (the visited leaves, the seed leaves):
+// 1/8 byte per node instead of a hash entry per leaf.
+class NodeBits {
+ public:
+  explicit NodeBits(const Octree& tree) {
+    for (const auto& level : tree.levels) bits_.emplace_back((level.keys.size() + 63) / 64, 0);
+  }
+  bool Test(int depth, int32_t node) const { return (bits_[depth][node >> 6] >> (node & 63)) & 1; }
+  // Sets the bit; returns whether it was clear.
+  bool Set(int depth, int32_t node) {
+    uint64_t& word = bits_[depth][node >> 6];
+    const uint64_t mask = uint64_t{1} << (node & 63);
+    if (word & mask) return false;
+    word |= mask;
+    return true;
+  }
+
+ private:
+  std::vector<std::vector<uint64_t>> bits_;
+};
 
 using Point = std::array<uint32_t, 3>;  // a point of the finest (depth D) grid
 
@@ -110,35 +167,47 @@ class Extractor {
         iso_(iso),
         positions_(positions),
         faces_(faces),
-        values_(1024),
+        values_(CacheCapacity(tree)),
         edge_vertices_(1024) {}
 
   void Run(const std::vector<Vec3d>& seeds, ExtractReport* report) {
-    std::vector<uint64_t> seed_leaves;
-    seed_leaves.reserve(seeds.size());
+    // The seed leaves are walked in (depth, node) order, each followed by a
+    // breadth-first walk over the sign changes.
+    NodeBits seed_leaves(tree_), visited(tree_);
+    size_t num_seeds = 0;
     std::array<int32_t, kMaxDepth + 1> path;
     for (const Vec3d& p : seeds) {
       const int d = tree_.Descend(p, &path);
-      seed_leaves.push_back(LeafKey(d, path[d]));
+      num_seeds += seed_leaves.Set(d, path[d]) ? 1 : 0;
     }
-    std::sort(seed_leaves.begin(), seed_leaves.end());
-    seed_leaves.erase(std::unique(seed_leaves.begin(), seed_leaves.end()), seed_leaves.end());
-    FlatKeyMap<Empty> visited(seed_leaves.size() * 2);
+    // The output grows to a few vertices per seed leaf (1-5 measured: fused
+    // 1.0, the sphere at depth 8 1.6, at depth 10 4.6). Reserving a
+    // generous bound once avoids the copies of repeated growth, whose old
+    // and new arrays coexist; capacity never written costs no resident
+    // memory.
+    positions_->reserve(8 * num_seeds + 1024);
+    faces_->reserve(16 * num_seeds + 2048);
     std::deque<uint64_t> queue;
-    for (uint64_t key : seed_leaves) {
-      if (visited.Insert(key, {})) queue.push_back(key);
-      while (!queue.empty()) {
-        const uint64_t leaf = queue.front();
-        queue.pop_front();
-        neighbours_.clear();
-        ProcessLeaf(static_cast<int>(leaf >> 32), static_cast<int32_t>(leaf & 0xffffffffu));
-        ++report->cells_visited;
-        for (uint64_t next : neighbours_) {
-          if (visited.Insert(next, {})) queue.push_back(next);
+    for (int d = 0; d <= depth_; ++d) {
+      const int32_t num_nodes = static_cast<int32_t>(tree_.levels[d].keys.size());
+      for (int32_t node = 0; node < num_nodes; ++node) {
+        if (!seed_leaves.Test(d, node) || !visited.Set(d, node)) continue;
+        queue.push_back(LeafKey(d, node));
+        while (!queue.empty()) {
+          const uint64_t leaf = queue.front();
+          queue.pop_front();
+          neighbours_.clear();
+          ProcessLeaf(static_cast<int>(leaf >> 32), static_cast<int32_t>(leaf & 0xffffffffu));
+          ++report->cells_visited;
+          for (uint64_t next : neighbours_) {
+            if (visited.Set(static_cast<int>(next >> 32), static_cast<int32_t>(next & 0xffffffffu))) {
+              queue.push_back(next);
+            }
+          }
         }
       }
     }
-    report->corner_evaluations = values_.size();
+    report->corner_evaluations = corner_evaluations_;
   }
 
  private:
@@ -193,6 +262,7 @@ class Extractor {
   double CornerValue(const Point& p, int known) {
     const uint64_t key = MortonEncode(p[0], p[1], p[2]);
     if (const double* cached = values_.Find(key)) return *cached;
+    ++corner_evaluations_;
     double v;
     if (p[0] == 0 || p[1] == 0 || p[2] == 0 || p[0] == size_ || p[1] == size_ || p[2] == size_) {
       v = iso_ + 1.0;  // the cube's boundary is outside
@@ -477,8 +547,16 @@ class Extractor {
   const double iso_;
   std::vector<Vec3d>* positions_;
   std::vector<Face>* faces_;
-  FlatKeyMap<double> values_;
+  // A power of two near the number of nodes, at most 2^20 (16 MB).
+  static size_t CacheCapacity(const Octree& tree) {
+    size_t capacity = 1024;
+    while (capacity < (size_t{1} << 20) && capacity < tree.NumNodes()) capacity *= 2;
+    return capacity;
+  }
+
+  CornerValueCache values_;
   FlatKeyMap<uint32_t> edge_vertices_;
+  size_t corner_evaluations_ = 0;
   // Per-leaf scratch, reused.
   int leaf_depth_ = -1;
   std::array<int64_t, 3> leaf_cell_{};
@@ -505,6 +583,11 @@ void ExtractIsoSurface(const Octree& tree,
                        ExtractReport* report) {
   positions->clear();
   faces->clear();
+  // The solve frees its per-depth buffers, but glibc keeps freed blocks
+  // below its (dynamically raised) mmap threshold in the heap; handing them
+  // back here keeps them from adding to the extraction's peak (sphere at
+  // depth 10: 100 MB of such blocks).
+  malloc_trim(0);
   Extractor extractor(tree, solution, iso_value, positions, faces);
   extractor.Run(seeds, report);
 }

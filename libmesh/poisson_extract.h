@@ -26,7 +26,10 @@
 // (outward normals, counter-clockwise), whatever the depths of the leaves
 // on either side. Grid corners on the boundary of the unit cube count as
 // outside, so the surface never leaves the cube. Coarse leaves give few
-// triangles (no over-tessellation of flat regions).
+// triangles (no over-tessellation of flat regions). Memory: the edge
+// crossings' table, the output, a bounded cache of corner values (a value
+// evicted from it is read again, bit for bit the same) and one bit per node
+// for the visited leaves.
 #pragma once
 
 #include <vector>
@@ -38,6 +41,8 @@ namespace meshloc::mesh::poisson {
 
 struct ExtractReport {
   size_t cells_visited = 0;
+  // Corner values read from the solution (the first use of a corner, and
+  // again after its cache entry was evicted by a colliding corner).
   size_t corner_evaluations = 0;
 };
 

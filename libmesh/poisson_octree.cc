@@ -10,36 +10,9 @@
 namespace meshloc::mesh::poisson {
 namespace {
 
-// Spreads the low 21 bits of v so that bit k lands on bit 3k.
-uint64_t SpreadBits(uint64_t v) {
-  v &= 0x1fffffULL;
-  v = (v | (v << 32)) & 0x001f00000000ffffULL;
-  v = (v | (v << 16)) & 0x001f0000ff0000ffULL;
-  v = (v | (v << 8)) & 0x100f00f00f00f00fULL;
-  v = (v | (v << 4)) & 0x10c30c30c30c30c3ULL;
-  v = (v | (v << 2)) & 0x1249249249249249ULL;
-  return v;
-}
-
-uint32_t CompactBits(uint64_t v) {
-  v &= 0x1249249249249249ULL;
-  v = (v | (v >> 2)) & 0x10c30c30c30c30c3ULL;
-  v = (v | (v >> 4)) & 0x100f00f00f00f00fULL;
-  v = (v | (v >> 8)) & 0x001f0000ff0000ffULL;
-  v = (v | (v >> 16)) & 0x001f00000000ffffULL;
-  v = (v | (v >> 32)) & 0x1fffffULL;
-  return static_cast<uint32_t>(v);
-}
-
 void SortUnique(std::vector<uint64_t>* keys) {
   tbb::parallel_sort(keys->begin(), keys->end());
   keys->erase(std::unique(keys->begin(), keys->end()), keys->end());
-}
-
-int32_t FindSorted(const std::vector<uint64_t>& keys, uint64_t key) {
-  auto it = std::lower_bound(keys.begin(), keys.end(), key);
-  if (it == keys.end() || *it != key) return -1;
-  return static_cast<int32_t>(it - keys.begin());
 }
 
 // The cells of `keys` (depth d) and their 26 neighbours inside the grid,
@@ -82,49 +55,59 @@ uint32_t CellCoord(uint32_t grid_coord, int grid_depth, int depth) {
 
 }  // namespace
 
-uint64_t MortonEncode(uint32_t x, uint32_t y, uint32_t z) {
-  return SpreadBits(x) | (SpreadBits(y) << 1) | (SpreadBits(z) << 2);
+void NodeKeys::Assign(std::vector<uint64_t> group_keys, int depth) {
+  group_keys.shrink_to_fit();
+  group_keys_ = std::move(group_keys);
+  size_ = 8 * group_keys_.size();
+  index_.Build(group_keys_, 3 * (depth - 1));
 }
 
-void MortonDecode(uint64_t key, uint32_t* x, uint32_t* y, uint32_t* z) {
-  *x = CompactBits(key);
-  *y = CompactBits(key >> 1);
-  *z = CompactBits(key >> 2);
+void NodeKeys::Root() {
+  group_keys_ = {0};
+  size_ = 1;
+  index_ = SortedKeyIndex{};
 }
 
-void SortedKeyIndex::Build(const std::vector<uint64_t>& keys, int key_bits) {
-  int bits = 0;
-  while (bits < key_bits && bits < 24 && (size_t{8} << bits) < keys.size()) ++bits;
-  shift = key_bits - bits;
-  bucket_start.assign((size_t{1} << bits) + 1, 0);
-  for (uint64_t key : keys) ++bucket_start[(key >> shift) + 1];
-  for (size_t b = 1; b < bucket_start.size(); ++b) bucket_start[b] += bucket_start[b - 1];
+size_t NodeKeys::MemoryBytes() const {
+  return group_keys_.capacity() * sizeof(uint64_t) + index_.bucket_start.capacity() * sizeof(uint32_t);
 }
 
-int32_t SortedKeyIndex::Find(const std::vector<uint64_t>& keys, uint64_t key) const {
-  const uint64_t bucket = key >> shift;
-  if (bucket + 1 >= bucket_start.size()) return -1;
-  const auto begin = keys.begin() + bucket_start[bucket], end = keys.begin() + bucket_start[bucket + 1];
-  const auto it = std::lower_bound(begin, end, key);
-  if (it == end || *it != key) return -1;
-  return static_cast<int32_t>(it - keys.begin());
-}
-
-int32_t OctreeLevel::FindNode(uint64_t key) const {
-  return key_index.bucket_start.empty() ? FindSorted(keys, key) : key_index.Find(keys, key);
-}
-int32_t OctreeLevel::FindCorner(uint64_t key) const {
-  return corner_index.bucket_start.empty() ? FindSorted(corner_keys, key) : corner_index.Find(corner_keys, key);
-}
-
-std::array<uint32_t, 3> CellOf(const Vec3d& p, int depth) {
-  const double n = std::ldexp(1.0, depth);
-  std::array<uint32_t, 3> c;
-  for (int a = 0; a < 3; ++a) {
-    const double v = std::floor(p[a] * n);
-    c[a] = static_cast<uint32_t>(std::clamp(v, 0.0, n - 1.0));
+void FirstChild::Assign(const std::vector<bool>& internal) {
+  const size_t num_groups = (internal.size() + 7) / 8;
+  internal_.assign(num_groups, 0);
+  internal_before_.assign(num_groups, 0);
+  uint32_t before = 0;
+  for (size_t g = 0; g < num_groups; ++g) {
+    internal_before_[g] = before;
+    for (size_t c = 0; c < 8 && 8 * g + c < internal.size(); ++c) {
+      if (internal[8 * g + c]) internal_[g] |= static_cast<uint8_t>(1u << c);
+    }
+    before += kBitCount[internal_[g]];
   }
-  return c;
+}
+
+size_t FirstChild::MemoryBytes() const {
+  return internal_.capacity() * sizeof(uint8_t) + internal_before_.capacity() * sizeof(uint32_t);
+}
+
+void CornerKeys::Assign(std::vector<uint64_t> keys, int depth) {
+  const int key_bits = 3 * (depth + 1);
+  if (key_bits <= 32) {
+    narrow_.assign(keys.begin(), keys.end());
+    std::vector<uint64_t>().swap(keys);
+    wide_.clear();
+    index_.Build(narrow_, key_bits);
+  } else {
+    keys.shrink_to_fit();
+    wide_ = std::move(keys);
+    narrow_.clear();
+    index_.Build(wide_, key_bits);
+  }
+}
+
+size_t CornerKeys::MemoryBytes() const {
+  return narrow_.capacity() * sizeof(uint32_t) + wide_.capacity() * sizeof(uint64_t) +
+         index_.bucket_start.capacity() * sizeof(uint32_t);
 }
 
 int Octree::Descend(const Vec3d& p, std::array<int32_t, kMaxDepth + 1>* path) const {
@@ -159,9 +142,8 @@ size_t Octree::NumNodes() const {
 size_t Octree::MemoryBytes() const {
   size_t bytes = 0;
   for (const auto& l : levels) {
-    bytes += l.keys.capacity() * sizeof(uint64_t) + l.first_child.capacity() * sizeof(int32_t) +
-             l.corner_keys.capacity() * sizeof(uint64_t) + l.group_corners.capacity() * sizeof(l.group_corners[0]) +
-             (l.key_index.bucket_start.capacity() + l.corner_index.bucket_start.capacity()) * sizeof(uint32_t);
+    bytes += l.keys.MemoryBytes() + l.first_child.MemoryBytes() + l.corner_keys.MemoryBytes() +
+             l.group_corners.capacity() * sizeof(l.group_corners[0]);
   }
   return bytes;
 }
@@ -195,30 +177,37 @@ Octree BuildOctree(const std::vector<Vec3d>& points,
   }
 
   // Nodes: the sibling closure of the marked cells, so that every internal
-  // node (a parent of a marked cell) has all 8 children.
-  tree.levels[0].keys = {0};
+  // node (a parent of a marked cell) has all 8 children. marked[d] is
+  // sorted, so its parents (the groups of depth d, the internal nodes of
+  // depth d - 1) come out sorted.
+  tree.levels[0].keys.Root();
   for (int d = 1; d <= max_depth; ++d) {
-    std::vector<uint64_t> nodes;
-    nodes.reserve(marked[d].size() * 2);
+    std::vector<uint64_t> groups;
     uint64_t last_parent = ~uint64_t{0};
     for (uint64_t key : marked[d]) {
       const uint64_t parent = key >> 3;
       if (parent == last_parent) continue;
       last_parent = parent;
-      for (uint64_t c = 0; c < 8; ++c) nodes.push_back((parent << 3) | c);
+      groups.push_back(parent);
     }
-    SortUnique(&nodes);
-    tree.levels[d].keys = std::move(nodes);
-    tree.levels[d].key_index.Build(tree.levels[d].keys, 3 * d);
     std::vector<uint64_t>().swap(marked[d]);
+    tree.levels[d].keys.Assign(std::move(groups), d);
   }
   for (int d = 0; d <= max_depth; ++d) {
     auto& level = tree.levels[d];
-    level.first_child.assign(level.keys.size(), -1);
-    if (d == max_depth) continue;
-    const auto& next = tree.levels[d + 1];
-    tbb::parallel_for(
-        size_t{0}, level.keys.size(), [&](size_t n) { level.first_child[n] = next.FindNode(level.keys[n] << 3); });
+    std::vector<bool> internal(level.keys.size(), false);
+    if (d < max_depth) {
+      // Both sorted: a merge.
+      const auto& next = tree.levels[d + 1].keys;
+      size_t n = 0;
+      for (size_t g = 0; g < next.size(); g += 8) {
+        const uint64_t parent = next[g] >> 3;
+        while (level.keys[n] < parent) ++n;
+        assert(level.keys[n] == parent);
+        internal[n] = true;
+      }
+    }
+    level.first_child.Assign(internal);
   }
 
   // Corners and the node -> corner table. A sibling group of 8 cells has
@@ -248,9 +237,7 @@ Octree BuildOctree(const std::vector<Vec3d>& points,
       });
     }
     SortUnique(&corners);
-    corners.shrink_to_fit();
-    level.corner_keys = std::move(corners);
-    level.corner_index.Build(level.corner_keys, 3 * (d + 1));  // coordinates up to 2^d
+    level.corner_keys.Assign(std::move(corners), d);
     level.group_corners.resize((num_nodes + 7) / 8);
     tbb::parallel_for(size_t{0}, level.group_corners.size(), [&](size_t g) {
       uint32_t x, y, z;

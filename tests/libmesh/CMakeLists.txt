@@ -10,4 +10,4 @@ meshloc_add_test(colmap_model_test SOURCES colmap_model_test.cc hloc_lists_test.
 meshloc_add_test(dataset_test SOURCES dataset_manifest_test.cc dataset_verify_test.cc dataset_import_test.cc LIBS meshloc::mesh_image)
 meshloc_add_test(image_io_test SOURCES image_io_test.cc depth_map_io_test.cc LIBS meshloc::mesh_image OpenEXR::OpenEXR OpenImageIO::OpenImageIO)
 meshloc_add_test(simplify_test SOURCES simplify_test.cc mesh_distance_test.cc remesh_test.cc LIBS meshloc::mesh)
-meshloc_add_test(poisson_test SOURCES poisson_test.cc surface_trim_test.cc normal_estimation_test.cc LIBS meshloc::mesh)
+meshloc_add_test(poisson_test SOURCES poisson_test.cc poisson_octree_test.cc surface_trim_test.cc normal_estimation_test.cc LIBS meshloc::mesh)
