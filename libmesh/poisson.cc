@@ -221,6 +221,21 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
     std::vector<uint32_t> order(ns);
     std::iota(order.begin(), order.end(), 0u);
     std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
+    // From here on the samples are in this (Morton) order: every later pass
+    // over them (the tree build, the splats, the solver's per-sample loops)
+    // then walks the tree's nodes in order instead of at random (fused.ply
+    // at depth 8: 3.58 -> 2.78 s CPU together with the solver's cheaper
+    // powers of two). Sums over the samples change at rounding level only.
+    // One array at a time, so the extra memory is one array, not four.
+    const auto permute = [&](auto* values) {
+      std::remove_reference_t<decltype(*values)> sorted(ns);
+      for (size_t s = 0; s < ns; ++s) sorted[s] = (*values)[order[s]];
+      values->swap(sorted);
+    };
+    permute(&used);
+    permute(&samples.positions);
+    permute(&samples.normals);
+    permute(&keys);
     samples.depths.assign(ns, 0);
     samples.areas.assign(ns, 1.0 / static_cast<double>(ns));  // depth 0: the root's area shared
     for (int d = 0; d < max_depth; ++d) {
@@ -228,14 +243,14 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
       size_t begin = 0;
       while (begin < ns) {
         size_t end = begin + 1;
-        const uint64_t cell = keys[order[begin]] >> shift;
-        while (end < ns && (keys[order[end]] >> shift) == cell) ++end;
+        const uint64_t cell = keys[begin] >> shift;
+        while (end < ns && (keys[end] >> shift) == cell) ++end;
         const double count = static_cast<double>(end - begin);
         if (count >= 2.0 * options.samples_per_node) {
           const double area = std::ldexp(1.0, -2 * d) / count;
           for (size_t k = begin; k < end; ++k) {
-            samples.depths[order[k]] = d + 1;
-            samples.areas[order[k]] = area;
+            samples.depths[k] = d + 1;
+            samples.areas[k] = area;
           }
         }
         begin = end;
@@ -252,7 +267,7 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
     rep.tree_depth = tree_depth;
     timer.Phase("setup");
 
-    const pr::Octree tree = pr::BuildOctree(samples.positions, samples.depths, tree_depth, options.full_depth);
+    pr::Octree tree = pr::BuildOctree(samples.positions, samples.depths, tree_depth, options.full_depth);
     for (const auto& level : tree.levels) rep.nodes_per_depth.push_back(level.keys.size());
     rep.tree_memory_bytes = tree.MemoryBytes();
     timer.Phase("octree");
@@ -264,7 +279,7 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
     solver_options.tolerance = options.solver_tolerance;
     solver_options.full_depth = options.full_depth;
     std::vector<pr::LevelReport> levels;
-    const pr::Solution solution = pr::SolveScreenedPoisson(tree, samples, solver_options, &levels);
+    pr::Solution solution = pr::SolveScreenedPoisson(tree, samples, solver_options, &levels);
     for (const auto& l : levels) {
       rep.unknowns_per_depth.push_back(l.unknowns);
       rep.iterations_per_depth.push_back(l.iterations);
@@ -298,7 +313,7 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
       used_colors.resize(ns);
       for (size_t s = 0; s < ns; ++s) used_colors[s] = cloud.colors[used[s]];
     }
-    const CornerSplats splats = SplatSamples(tree, samples, with_colors ? &used_colors : nullptr);
+    CornerSplats splats = SplatSamples(tree, samples, with_colors ? &used_colors : nullptr);
     const size_t nv = unit_positions.size();
     result.positions.resize(nv);
     std::vector<float>& density = result.AddVertexScalar("density");
@@ -342,6 +357,14 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
     rep.vertices_before_trim = result.NumVertices();
     rep.faces_before_trim = result.NumFaces();
     timer.Phase("attributes");
+    // The trim copies the mesh; the tree, the solution, the splats and the
+    // samples are not needed any more, so they go first (p11 with trim 7:
+    // peak 1109 -> 913 MB).
+    tree = pr::Octree{};
+    solution = pr::Solution{};
+    splats = CornerSplats{};
+    samples = pr::Samples{};
+    std::vector<Vec3d>().swap(unit_positions);
 
     if (options.trim > 0.0) {
       SurfaceTrimOptions trim_options;

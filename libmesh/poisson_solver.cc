@@ -170,7 +170,9 @@ std::vector<double> Prolong(const OctreeLevel& coarse,
 }  // namespace
 
 double CornerWeight(const Vec3d& p, const std::array<uint32_t, 3>& cell, int depth, int corner) {
-  const double n = std::ldexp(1.0, depth);
+  // 2^depth exactly, as ldexp gives it, without the library call (this runs
+  // 8 times per depth per vertex and sample).
+  const double n = static_cast<double>(uint64_t{1} << depth);
   double w = 1.0;
   for (int a = 0; a < 3; ++a) {
     const double t = std::clamp(p[a] * n - cell[a], 0.0, 1.0);
@@ -242,9 +244,9 @@ Solution SolveScreenedPoisson(const Octree& tree,
     const auto& level = tree.levels[d];
     std::vector<Vec3d> field(level.corner_keys.size(), Vec3d::Zero());
     const double inv_volume = std::ldexp(1.0, 3 * d);
+    const double resolution = static_cast<double>(uint64_t{1} << d);
     for (size_t s = 0; s < num_samples; ++s) {
       if (samples.depths[s] != d) continue;
-      const double resolution = std::ldexp(1.0, d);
       int64_t nearest[3];
       double w[3][3];
       for (int a = 0; a < 3; ++a) {
@@ -390,7 +392,8 @@ Solution SolveScreenedPoisson(const Octree& tree,
         if (sample_node[s] >= 0)
           by_node.push_back((static_cast<uint64_t>(static_cast<uint32_t>(sample_node[s])) << 32) | s);
       }
-      std::sort(by_node.begin(), by_node.end());
+      // Samples come in Morton order, so their nodes mostly already are.
+      if (!std::is_sorted(by_node.begin(), by_node.end())) std::sort(by_node.begin(), by_node.end());
       const double scale = options.point_weight * options.samples_per_node * std::ldexp(1.0, d) * total_area /
                            std::max<size_t>(num_samples, 1);
       for (size_t begin = 0; begin < by_node.size();) {
