@@ -157,6 +157,33 @@ TEST(ViewSelection, ImageOfTheWrongSizeNamesTheImage) {
   EXPECT_THAT(error, HasSubstr("200x200 but its camera is 100x100"));
 }
 
+// The 4 x 4 m floor (facing -z) after refinement: no face flipped, the area
+// kept, and conforming: an edge used by one face lies on the floor's border
+// (a T-junction would leave single-use edges inside).
+void ExpectConformingFloor(const mesh::Mesh& m) {
+  double area = 0.0;
+  std::map<std::pair<uint32_t, uint32_t>, int> edge_uses;
+  for (uint32_t f = 0; f < m.NumFaces(); ++f) {
+    const auto& face = m.faces[f];
+    const mesh::Vec3f n =
+        (m.positions[face[1]] - m.positions[face[0]]).cross(m.positions[face[2]] - m.positions[face[0]]);
+    EXPECT_LT(n.z(), 0.0f) << "face " << f << " flipped";
+    area += 0.5 * n.norm();
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = face[k], b = face[(k + 1) % 3];
+      ++edge_uses[{std::min(a, b), std::max(a, b)}];
+    }
+  }
+  EXPECT_NEAR(area, 16.0, 1e-4);
+  for (const auto& [edge, uses] : edge_uses) {
+    EXPECT_LE(uses, 2);
+    if (uses == 1) {
+      const mesh::Vec3f mid = 0.5f * (m.positions[edge.first] + m.positions[edge.second]);
+      EXPECT_NEAR(std::max(std::abs(mid.x()), std::abs(mid.y())), 2.0f, 1e-5f) << "inner edge used once";
+    }
+  }
+}
+
 // A 4 x 4 m floor (8 faces) of which the camera sees only the middle
 // 3 x 3 m: no face is seen whole before splitting.
 TEST(RefineForViews, SplitsFacesAcrossThePhotoBorderConformingly) {
@@ -175,30 +202,8 @@ TEST(RefineForViews, SplitsFacesAcrossThePhotoBorderConformingly) {
   ASSERT_EQ(r.source_face.size(), m.NumFaces());
   EXPECT_GT(m.NumFaces(), floor.NumFaces());
   EXPECT_EQ(report.split_levels, 5u);
-  double area = 0.0;
-  std::map<std::pair<uint32_t, uint32_t>, int> edge_uses;
-  for (uint32_t f = 0; f < m.NumFaces(); ++f) {
-    EXPECT_LT(r.source_face[f], floor.NumFaces());
-    const auto& face = m.faces[f];
-    const mesh::Vec3f n =
-        (m.positions[face[1]] - m.positions[face[0]]).cross(m.positions[face[2]] - m.positions[face[0]]);
-    EXPECT_LT(n.z(), 0.0f) << "face " << f << " flipped";
-    area += 0.5 * n.norm();
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t a = face[k], b = face[(k + 1) % 3];
-      ++edge_uses[{std::min(a, b), std::max(a, b)}];
-    }
-  }
-  EXPECT_NEAR(area, 16.0, 1e-4);
-  // Conforming: an edge used by one face lies on the floor's border (a
-  // T-junction would leave single-use edges inside).
-  for (const auto& [edge, uses] : edge_uses) {
-    EXPECT_LE(uses, 2);
-    if (uses == 1) {
-      const mesh::Vec3f mid = 0.5f * (m.positions[edge.first] + m.positions[edge.second]);
-      EXPECT_NEAR(std::max(std::abs(mid.x()), std::abs(mid.y())), 2.0f, 1e-5f) << "inner edge used once";
-    }
-  }
+  for (uint32_t f = 0; f < m.NumFaces(); ++f) EXPECT_LT(r.source_face[f], floor.NumFaces());
+  ExpectConformingFloor(m);
   // Before: nothing seen whole; after: pieces cover most of the 9 m^2 seen
   // (the rest are pieces along the border: legs of 2 m / 2^5 = 6 cm, 2 px).
   EXPECT_GT(report.seen_whole_area, 0.9 * 9.0);
@@ -229,27 +234,7 @@ TEST(RefineForViews, ClipsFacesAlongThePhotoBorder) {
   ASSERT_EQ(m.colors.size(), m.positions.size());
   EXPECT_GT(report.clipped_faces, 0u);
   EXPECT_LT(m.NumFaces(), midpoints.mesh.NumFaces() / 2);
-  double area = 0.0;
-  std::map<std::pair<uint32_t, uint32_t>, int> edge_uses;
-  for (uint32_t f = 0; f < m.NumFaces(); ++f) {
-    const auto& face = m.faces[f];
-    const mesh::Vec3f n =
-        (m.positions[face[1]] - m.positions[face[0]]).cross(m.positions[face[2]] - m.positions[face[0]]);
-    EXPECT_LT(n.z(), 0.0f) << "face " << f << " flipped";
-    area += 0.5 * n.norm();
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t a = face[k], b = face[(k + 1) % 3];
-      ++edge_uses[{std::min(a, b), std::max(a, b)}];
-    }
-  }
-  EXPECT_NEAR(area, 16.0, 1e-4);
-  for (const auto& [edge, uses] : edge_uses) {
-    EXPECT_LE(uses, 2);
-    if (uses == 1) {
-      const mesh::Vec3f mid = 0.5f * (m.positions[edge.first] + m.positions[edge.second]);
-      EXPECT_NEAR(std::max(std::abs(mid.x()), std::abs(mid.y())), 2.0f, 1e-5f) << "inner edge used once";
-    }
-  }
+  ExpectConformingFloor(m);
   // New vertices interpolate the (constant) vertex colors exactly.
   for (const mesh::Rgb8& c : m.colors) EXPECT_EQ(c, (mesh::Rgb8{100, 150, 200}));
   // The cut lies 1.5 px (1.5 * 3 cm) inside the image border at |x|, |y| =
