@@ -17,6 +17,7 @@
 #include <limits>
 #include <new>
 #include <numbers>
+#include <utility>
 #include <vector>
 
 #include "libmesh/error.h"
@@ -138,6 +139,15 @@ class LtConstraints {
     b_[n_] = b;
     ++n_;
   }
+  // Two directions spanning the plane normal to a_[0] (the free directions
+  // after one constraint): a_[0] x e with e the axis least aligned with it,
+  // and a_[0] x that.
+  std::pair<Vec3d, Vec3d> FreePlane() const {
+    const Vec3d& n = a_[0];
+    const Vec3d e = n.x() * n.x() < 0.36 * n.squaredNorm() ? Vec3d::UnitX() : Vec3d::UnitY();
+    const Vec3d q1 = e.cross(n);
+    return {q1, n.cross(q1)};
+  }
   // The minimum of x^T h x - 2 g^T x on the subspace of the constraints so
   // far: its gradient vanishes along every free direction q, q^T h v = q^T g.
   void AddObjective(const Eigen::Matrix3d& h, const Vec3d& g) {
@@ -146,12 +156,7 @@ class LtConstraints {
     if (n_ == 0) {
       for (int i = 0; i < 3; ++i) Add(h.row(i).transpose(), g[i], h2);
     } else if (n_ == 1) {
-      // Two directions spanning the plane normal to a_[0]: a_[0] x e with e
-      // the axis least aligned with it, and a_[0] x that.
-      const Vec3d& n = a_[0];
-      const Vec3d e = n.x() * n.x() < 0.36 * n.squaredNorm() ? Vec3d::UnitX() : Vec3d::UnitY();
-      const Vec3d q1 = e.cross(n);
-      const Vec3d q2 = n.cross(q1);
+      const auto [q1, q2] = FreePlane();
       Add(h * q1, q1.dot(g), h2 * q1.squaredNorm());
       Add(h * q2, q2.dot(g), h2 * q2.squaredNorm());
     } else if (n_ == 2) {
@@ -165,10 +170,7 @@ class LtConstraints {
     if (n_ == 0) {
       for (int i = 0; i < 3; ++i) Add(s * Vec3d::Unit(i), g[i], s2);
     } else if (n_ == 1) {
-      const Vec3d& n = a_[0];
-      const Vec3d e = n.x() * n.x() < 0.36 * n.squaredNorm() ? Vec3d::UnitX() : Vec3d::UnitY();
-      const Vec3d q1 = e.cross(n);
-      const Vec3d q2 = n.cross(q1);
+      const auto [q1, q2] = FreePlane();
       Add(s * q1, q1.dot(g), s2 * q1.squaredNorm());
       Add(s * q2, q2.dot(g), s2 * q2.squaredNorm());
     } else if (n_ == 2) {
