@@ -210,6 +210,14 @@ RenderJobReport RunRenderJob(const RenderJobOptions& options, const ProgressCall
   fs::create_directories(out_dir);
   const std::multimap<std::string, ManifestEntry> previous = ReadManifests(out_dir);
   const fs::path manifest_path = out_dir / ("manifest" + ShardSuffix(options) + ".json");
+  // The manifest is the folder's "done" file (the pipeline's make target),
+  // so it is written last, after the report; the checkpoints written during
+  // the run go to a separate file that lookups read too (it starts with
+  // "manifest" and ends in .json) but make does not take as complete. A run
+  // killed after a checkpoint, or between the manifest and the report, used
+  // to leave a manifest.json that the next make took as done (the smoke
+  // test's kill caught it without report.json).
+  const fs::path checkpoint_path = out_dir / ("manifest" + ShardSuffix(options) + ".partial.json");
   // This shard's manifest keeps its earlier entries (images outside this
   // run's selection stay valid) and gains every product checked or rendered.
   Json products = Json::object();
@@ -220,7 +228,7 @@ RenderJobReport RunRenderJob(const RenderJobOptions& options, const ProgressCall
       products = Json::object();
     }
   }
-  auto write_manifest = [&] {
+  auto write_manifest = [&](const fs::path& path) {
     Json manifest{{"tool", "ml-render"},
                   {"version", kMeshlocVersion},
                   {"mesh", options.mesh_path},
@@ -231,7 +239,7 @@ RenderJobReport RunRenderJob(const RenderJobOptions& options, const ProgressCall
                   {"render_options", options.render.ToJson()},
                   {"scene_options", options.scene.ToJson()},
                   {"products", products}};
-    WriteJsonFile(manifest, manifest_path.string());
+    WriteJsonFile(manifest, path.string());
   };
 
   std::map<RenderStyle, double> shade_sum;
@@ -293,19 +301,20 @@ RenderJobReport RunRenderJob(const RenderJobOptions& options, const ProgressCall
       report.write_seconds += SecondsSince(t1);
       ++report.images_rendered;
       if (++since_flush >= static_cast<uint64_t>(options.manifest_flush_images)) {
-        write_manifest();
+        write_manifest(checkpoint_path);
         since_flush = 0;
       }
     }
     if (progress) progress(++done, shard.size());
   }
-  write_manifest();
   for (const auto& [style, seconds] : shade_sum) {
     report.shade_cpu_seconds_per_image[RenderStyleToString(style)] =
         report.images_rendered > 0 ? seconds / static_cast<double>(report.images_rendered) : 0.0;
   }
   report.seconds = SecondsSince(start);
   WriteJsonFile(report.ToJson(), (out_dir / ("report" + ShardSuffix(options) + ".json")).string());
+  write_manifest(manifest_path);
+  fs::remove(checkpoint_path);
   return report;
 }
 

@@ -23,8 +23,11 @@
 // `manifest-<i>-of-<n>.json` otherwise) and report, so shards can run at the
 // same time into one folder; lookups read every manifest*.json there (an
 // entry is trusted only if the file hash matches, so stale manifests cannot
-// validate a changed file). The manifest is rewritten atomically every
-// `manifest_flush_images` images and at the end.
+// validate a changed file). Every `manifest_flush_images` images the entries
+// so far are written atomically to `manifest*.partial.json` (a checkpoint
+// that lookups read); the manifest itself is written last, after the
+// report, and the checkpoint then removed, so the manifest exists only for a
+// finished run (it is the pipeline's "done" file).
 #pragma once
 
 #include <cstdint>

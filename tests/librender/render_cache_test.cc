@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <stdexcept>
 
 #include "libmesh/colmap_model.h"
 #include "libmesh/depth_map_io.h"
@@ -103,6 +104,30 @@ TEST(RunRenderJob, SecondRunRedoesNothingAndOneChangedCameraRedoesOneProduct) {
   const RenderJobReport retuned = RunRenderJob(with_tricolor);
   EXPECT_EQ(retuned.products_rendered, 4u);
   EXPECT_EQ(retuned.products_skipped, 4u);
+}
+
+// An interrupted run leaves its checkpoint, never the manifest (the
+// pipeline's "done" file); the next run resumes from the checkpoint and
+// writes the manifest only at the end, after the report.
+TEST(RunRenderJob, InterruptedRunLeavesACheckpointButNoManifest) {
+  Dataset data(4);
+  RenderJobOptions options = data.Options("depth");
+  options.manifest_flush_images = 1;
+  const fs::path out = options.output_dir;
+  const auto stop_after_two = [](uint64_t done, uint64_t) {
+    if (done == 2) throw std::runtime_error("interrupted");
+  };
+  EXPECT_THROW(RunRenderJob(options, stop_after_two), std::runtime_error);
+  EXPECT_FALSE(fs::exists(out / "manifest.json"));
+  EXPECT_FALSE(fs::exists(out / "report.json"));
+  EXPECT_TRUE(fs::exists(out / "manifest.partial.json"));
+  const RenderJobReport resumed = RunRenderJob(options);
+  EXPECT_EQ(resumed.products_skipped, 2u);
+  EXPECT_EQ(resumed.products_rendered, 2u);
+  EXPECT_TRUE(fs::exists(out / "manifest.json"));
+  EXPECT_TRUE(fs::exists(out / "report.json"));
+  EXPECT_FALSE(fs::exists(out / "manifest.partial.json"));
+  EXPECT_EQ(RunRenderJob(options).products_skipped, 4u);
 }
 
 // A product whose file changed (truncated, overwritten) no longer passes.
