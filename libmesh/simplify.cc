@@ -148,35 +148,32 @@ class LtConstraints {
     const Vec3d q1 = e.cross(n);
     return {q1, n.cross(q1)};
   }
+  // The rows q^T H v = q^T g of a quadratic objective v^T H v - 2 g^T v
+  // along the free directions q (the axes, the free plane or the last free
+  // normal); `times(q)` is H q (H symmetric) and `scale2` bounds |H q|^2 /
+  // |q|^2.
+  template <typename Times>
+  void AddQuadraticObjective(const Times& times, double scale2, const Vec3d& g) {
+    if (n_ == 0) {
+      for (int i = 0; i < 3; ++i) Add(times(Vec3d::Unit(i)), g[i], scale2);
+    } else if (n_ == 1) {
+      const auto [q1, q2] = FreePlane();
+      Add(times(q1), q1.dot(g), scale2 * q1.squaredNorm());
+      Add(times(q2), q2.dot(g), scale2 * q2.squaredNorm());
+    } else if (n_ == 2) {
+      const Vec3d r = normal_;
+      Add(times(r), r.dot(g), scale2 * r.squaredNorm());
+    }
+  }
   // The minimum of x^T h x - 2 g^T x on the subspace of the constraints so
   // far: its gradient vanishes along every free direction q, q^T h v = q^T g.
   void AddObjective(const Eigen::Matrix3d& h, const Vec3d& g) {
-    // |h q| <= |h|_F |q|: the scale of each row below.
-    const double h2 = h.squaredNorm();
-    if (n_ == 0) {
-      for (int i = 0; i < 3; ++i) Add(h.row(i).transpose(), g[i], h2);
-    } else if (n_ == 1) {
-      const auto [q1, q2] = FreePlane();
-      Add(h * q1, q1.dot(g), h2 * q1.squaredNorm());
-      Add(h * q2, q2.dot(g), h2 * q2.squaredNorm());
-    } else if (n_ == 2) {
-      const Vec3d r = normal_;
-      Add(h * r, r.dot(g), h2 * r.squaredNorm());
-    }
+    // |h q| <= |h|_F |q|: the scale of each row.
+    AddQuadraticObjective([&](const Vec3d& q) { return Vec3d(h * q); }, h.squaredNorm(), g);
   }
   // The identity objective scaled by s: s |v|^2 - 2 g^T v.
   void AddScaledIdentityObjective(double s, const Vec3d& g) {
-    const double s2 = s * s;
-    if (n_ == 0) {
-      for (int i = 0; i < 3; ++i) Add(s * Vec3d::Unit(i), g[i], s2);
-    } else if (n_ == 1) {
-      const auto [q1, q2] = FreePlane();
-      Add(s * q1, q1.dot(g), s2 * q1.squaredNorm());
-      Add(s * q2, q2.dot(g), s2 * q2.squaredNorm());
-    } else if (n_ == 2) {
-      const Vec3d r = normal_;
-      Add(s * r, r.dot(g), s2 * r.squaredNorm());
-    }
+    AddQuadraticObjective([&](const Vec3d& q) { return Vec3d(s * q); }, s * s, g);
   }
   // Cramer's rule: v = (b0 a1 x a2 + b1 a2 x a0 + b2 a0 x a1) / det.
   bool Solve(Vec3d* v) const {
