@@ -157,6 +157,21 @@ TEST(ViewSelection, ImageOfTheWrongSizeNamesTheImage) {
   EXPECT_THAT(error, HasSubstr("200x200 but its camera is 100x100"));
 }
 
+// A 4 x 4 m floor (8 faces) facing -z, and a camera 3 m above it that
+// sees only the middle 3 x 3 m.
+mesh::Mesh MakeFloor() {
+  mesh::Mesh floor = test_scenes::MakeGrid(-2, 2, -2, 2, 0.0f, 2);
+  for (mesh::Face& f : floor.faces) std::swap(f[1], f[2]);  // facing -z, the camera
+  return floor;
+}
+TextureView FloorView() {
+  TextureView view;
+  view.name = "v";
+  view.camera = test_scenes::MakePinhole(100, 100, 100.0);  // +-1.5 m at 3 m
+  view.cam_from_world = test_scenes::LookingDownZ({0, 0, -3});
+  return view;
+}
+
 // The 4 x 4 m floor (facing -z) after refinement: no face flipped, the area
 // kept, and conforming: an edge used by one face lies on the floor's border
 // (a T-junction would leave single-use edges inside).
@@ -187,12 +202,8 @@ void ExpectConformingFloor(const mesh::Mesh& m) {
 // A 4 x 4 m floor (8 faces) of which the camera sees only the middle
 // 3 x 3 m: no face is seen whole before splitting.
 TEST(RefineForViews, SplitsFacesAcrossThePhotoBorderConformingly) {
-  mesh::Mesh floor = test_scenes::MakeGrid(-2, 2, -2, 2, 0.0f, 2);
-  for (mesh::Face& f : floor.faces) std::swap(f[1], f[2]);  // facing -z, the camera
-  TextureView view;
-  view.name = "v";
-  view.camera = test_scenes::MakePinhole(100, 100, 100.0);  // +-1.5 m at 3 m
-  view.cam_from_world = test_scenes::LookingDownZ({0, 0, -3});
+  mesh::Mesh floor = MakeFloor();
+  const TextureView view = FloorView();
   ViewSelectionOptions options;
   options.num_threads = 1;
   options.max_split_levels = 5;
@@ -214,13 +225,9 @@ TEST(RefineForViews, SplitsFacesAcrossThePhotoBorderConformingly) {
 // it leaves (up to the cut points kept 5 % from the corners) no strip along
 // the border, with far fewer faces than five rounds of midpoint splits.
 TEST(RefineForViews, ClipsFacesAlongThePhotoBorder) {
-  mesh::Mesh floor = test_scenes::MakeGrid(-2, 2, -2, 2, 0.0f, 2);
-  for (mesh::Face& f : floor.faces) std::swap(f[1], f[2]);  // facing -z, the camera
+  mesh::Mesh floor = MakeFloor();
   floor.colors.assign(floor.positions.size(), mesh::Rgb8{100, 150, 200});
-  TextureView view;
-  view.name = "v";
-  view.camera = test_scenes::MakePinhole(100, 100, 100.0);  // +-1.5 m at 3 m
-  view.cam_from_world = test_scenes::LookingDownZ({0, 0, -3});
+  const TextureView view = FloorView();
   ViewSelectionOptions options;
   options.num_threads = 1;
   options.max_split_levels = 5;
