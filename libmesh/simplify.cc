@@ -451,7 +451,8 @@ template <typename Positions>
 std::vector<uint32_t> MortonCodes(const Positions& positions) {
   Vec3d lo = Vec3d::Constant(std::numeric_limits<double>::infinity());
   Vec3d hi = -lo;
-  for (const Vec3d& p : positions) {
+  for (const auto& q : positions) {
+    const Vec3d p = q.template cast<double>();
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
@@ -459,77 +460,53 @@ std::vector<uint32_t> MortonCodes(const Positions& positions) {
   std::vector<uint32_t> codes(positions.size());
   tbb::parallel_for(tbb::blocked_range<size_t>(0, positions.size(), 8192), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t v = r.begin(); v != r.end(); ++v) {
-      const Vec3d u = ((positions[v] - lo).cwiseQuotient(extent) * 1023.0).cwiseMax(0.0).cwiseMin(1023.0);
+      const Vec3d u =
+          ((positions[v].template cast<double>() - lo).cwiseQuotient(extent) * 1023.0).cwiseMax(0.0).cwiseMin(1023.0);
       codes[v] = Morton(static_cast<uint32_t>(u.x()), static_cast<uint32_t>(u.y()), static_cast<uint32_t>(u.z()));
     }
   });
   return codes;
 }
 
-// Where each input vertex and face sits in the engine's numbering.
+// Where each input vertex and face sits in the engine's numbering, and back.
 struct Renumbering {
-  std::vector<uint32_t> vertex_new, face_new;
+  std::vector<uint32_t> vertex_new, face_new, vertex_old, face_old;
 };
 
-// `input` with its vertices in Morton order (ties in input order) and its
-// faces ordered by their first corner's new index (ties in input order), so
-// that the vertices and faces of one spatial cell are contiguous in memory:
-// a collapse reads the data of its 2-ring, which then shares cache lines and
-// pages. The engine's results depend only on the mesh, never on the thread
-// count; Output() restores the input order.
-Mesh MortonRenumbered(const Mesh& input, Renumbering* renumbering) {
+// The engine's numbering of `input`: vertices in Morton order (ties in input
+// order), faces ordered by their first corner's new index (ties in input
+// order), so that the vertices and faces of one spatial cell are contiguous
+// in memory: a collapse reads the data of its 2-ring, which then shares cache
+// lines and pages. The engine reads the input through it (no renumbered copy
+// of the mesh is made); the results depend only on the mesh, never on the
+// thread count; Output() restores the input order.
+Renumbering MortonRenumbering(const Mesh& input) {
   const size_t nv = input.NumVertices(), nf = input.NumFaces();
-  std::vector<Vec3d> pos(nv);
-  for (size_t v = 0; v < nv; ++v) pos[v] = input.positions[v].cast<double>();
-  const std::vector<uint32_t> codes = MortonCodes(pos);
-  std::vector<uint64_t> keys(nv);
-  for (size_t v = 0; v < nv; ++v) keys[v] = (uint64_t{codes[v]} << 32) | v;
-  tbb::parallel_sort(keys.begin(), keys.end());
-  std::vector<uint32_t> old_of_new(nv);
-  renumbering->vertex_new.resize(nv);
-  for (size_t i = 0; i < nv; ++i) {
-    old_of_new[i] = static_cast<uint32_t>(keys[i]);
-    renumbering->vertex_new[old_of_new[i]] = static_cast<uint32_t>(i);
+  Renumbering r;
+  {
+    const std::vector<uint32_t> codes = MortonCodes(input.positions);
+    std::vector<uint64_t> keys(nv);
+    for (size_t v = 0; v < nv; ++v) keys[v] = (uint64_t{codes[v]} << 32) | v;
+    tbb::parallel_sort(keys.begin(), keys.end());
+    r.vertex_old.resize(nv);
+    r.vertex_new.resize(nv);
+    for (size_t i = 0; i < nv; ++i) {
+      r.vertex_old[i] = static_cast<uint32_t>(keys[i]);
+      r.vertex_new[r.vertex_old[i]] = static_cast<uint32_t>(i);
+    }
   }
   // Faces: a counting sort by the new index of the first corner.
   std::vector<uint32_t> start(nv + 1, 0);
-  for (const Face& t : input.faces) ++start[renumbering->vertex_new[t[0]] + 1];
+  for (const Face& t : input.faces) ++start[r.vertex_new[t[0]] + 1];
   for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-  renumbering->face_new.resize(nf);
-  std::vector<uint32_t> face_old(nf);
+  r.face_new.resize(nf);
+  r.face_old.resize(nf);
   for (size_t f = 0; f < nf; ++f) {
-    const uint32_t slot = start[renumbering->vertex_new[input.faces[f][0]]]++;
-    renumbering->face_new[f] = slot;
-    face_old[slot] = static_cast<uint32_t>(f);
+    const uint32_t slot = start[r.vertex_new[input.faces[f][0]]]++;
+    r.face_new[f] = slot;
+    r.face_old[slot] = static_cast<uint32_t>(f);
   }
-  Mesh out;
-  out.positions.resize(nv);
-  for (size_t i = 0; i < nv; ++i) out.positions[i] = input.positions[old_of_new[i]];
-  if (input.HasNormals()) {
-    out.normals.resize(nv);
-    for (size_t i = 0; i < nv; ++i) out.normals[i] = input.normals[old_of_new[i]];
-  }
-  if (input.HasColors()) {
-    out.colors.resize(nv);
-    for (size_t i = 0; i < nv; ++i) out.colors[i] = input.colors[old_of_new[i]];
-  }
-  out.vertex_scalars.resize(input.vertex_scalars.size());
-  for (size_t k = 0; k < input.vertex_scalars.size(); ++k) {
-    out.vertex_scalars[k].name = input.vertex_scalars[k].name;
-    out.vertex_scalars[k].values.resize(nv);
-    for (size_t i = 0; i < nv; ++i) out.vertex_scalars[k].values[i] = input.vertex_scalars[k].values[old_of_new[i]];
-  }
-  out.faces.resize(nf);
-  for (size_t j = 0; j < nf; ++j) {
-    for (int k = 0; k < 3; ++k) out.faces[j][k] = renumbering->vertex_new[input.faces[face_old[j]][k]];
-  }
-  out.face_scalars.resize(input.face_scalars.size());
-  for (size_t k = 0; k < input.face_scalars.size(); ++k) {
-    out.face_scalars[k].name = input.face_scalars[k].name;
-    out.face_scalars[k].values.resize(nf);
-    for (size_t j = 0; j < nf; ++j) out.face_scalars[k].values[j] = input.face_scalars[k].values[face_old[j]];
-  }
-  return out;
+  return r;
 }
 
 // The working mesh. Vertex v's faces live in "slots": slot s is the span
@@ -540,11 +517,17 @@ Mesh MortonRenumbered(const Mesh& input, Renumbering* renumbering) {
 // lazily and compacted away whenever a vertex is rewritten.
 class Engine {
  public:
-  Engine(const Mesh& input, const SimplifyOptions& options) : options_(options), input_(input) {
+  // `input` in the numbering `renumbering`.
+  Engine(const Mesh& input, const Renumbering& renumbering, const SimplifyOptions& options)
+      : options_(options), input_(input), renumbering_(renumbering) {
     const size_t nv = input.NumVertices();
     pos_.resize(nv);
-    for (size_t i = 0; i < nv; ++i) pos_[i] = input.positions[i].cast<double>();
-    faces_.assign(input.faces.begin(), input.faces.end());
+    for (size_t i = 0; i < nv; ++i) pos_[i] = input.positions[renumbering.vertex_old[i]].cast<double>();
+    faces_.resize(input.NumFaces());
+    for (size_t j = 0; j < faces_.size(); ++j) {
+      const Face& t = input.faces[renumbering.face_old[j]];
+      faces_[j] = {renumbering.vertex_new[t[0]], renumbering.vertex_new[t[1]], renumbering.vertex_new[t[2]]};
+    }
     face_dead_.assign(faces_.size(), 0);
     live_faces_ = 0;
     for (size_t f = 0; f < faces_.size(); ++f) {
@@ -599,23 +582,16 @@ class Engine {
     const int64_t base_cells = std::max<int64_t>(1, static_cast<int64_t>(nv) / kVerticesPerCell);
     report->num_cells = static_cast<int>(base_cells);
     if (base_cells < 2) return;
-    // Morton order of the vertices (10 bits an axis over the bounding box).
-    const std::vector<uint32_t> codes = MortonCodes(pos_);
-    std::vector<std::pair<uint32_t, uint32_t>> order(nv);
-    for (size_t v = 0; v < nv; ++v) order[v] = {codes[v], static_cast<uint32_t>(v)};
-    tbb::parallel_sort(order.begin(), order.end());
-    std::vector<uint32_t> rank(nv);
-    for (size_t i = 0; i < nv; ++i) rank[order[i].second] = static_cast<uint32_t>(i);
     std::atomic<int64_t> removed_total{0};
     for (int64_t num_cells = base_cells; num_cells >= 2 && live_faces_ > target; num_cells /= 8) {
-      RunLevel(num_cells, order, rank, target, report, progress, to_remove, &removed_total);
+      RunLevel(num_cells, target, report, progress, to_remove, &removed_total);
     }
     region_.clear();
   }
 
+  // The engine's vertices are in Morton order (MortonRenumbering), so a cell
+  // is a run of consecutive indices.
   void RunLevel(int64_t num_cells,
-                const std::vector<std::pair<uint32_t, uint32_t>>& order,
-                const std::vector<uint32_t>& rank,
                 int64_t target,
                 SimplifyReport* report,
                 const ProgressCallback& progress,
@@ -624,7 +600,7 @@ class Engine {
     const size_t nv = pos_.size();
     std::vector<uint32_t> cell_of(nv);
     for (size_t v = 0; v < nv; ++v) {
-      cell_of[v] = static_cast<uint32_t>(static_cast<int64_t>(rank[v]) * num_cells / static_cast<int64_t>(nv));
+      cell_of[v] = static_cast<uint32_t>(static_cast<int64_t>(v) * num_cells / static_cast<int64_t>(nv));
     }
     // Border vertices (a neighbour in another cell) get no region.
     region_.assign(nv, kNone);
@@ -640,7 +616,7 @@ class Engine {
     });
     std::vector<std::vector<uint32_t>> cell_vertices(num_cells);
     std::vector<int64_t> cell_faces(num_cells, 0);
-    for (const auto& [code, v] : order) {
+    for (uint32_t v = 0; v < nv; ++v) {
       if (region_[v] != kNone) cell_vertices[region_[v]].push_back(v);
     }
     for (size_t f = 0; f < faces_.size(); ++f) {
@@ -702,13 +678,18 @@ class Engine {
   // projections run in parallel, each sample on its own, so the result does
   // not depend on the thread count.
   void FitToInput(int passes, SimplifyReport* report) {
+    // Input vertex s (engine numbering) and its position.
     const size_t n_in = input_.NumVertices();
+    auto input_position = [&](uint32_t s) -> Vec3d {
+      return input_.positions[renumbering_.vertex_old[s]].cast<double>();
+    };
     std::vector<double> weight(n_in, 0.0);
-    for (const Face& t : input_.faces) {
+    for (const uint32_t f : renumbering_.face_old) {  // in the engine's order, as every sum
+      const Face& t = input_.faces[f];
       const Vec3d p0 = input_.positions[t[0]].cast<double>();
       const double area =
           0.5 * (input_.positions[t[1]].cast<double>() - p0).cross(input_.positions[t[2]].cast<double>() - p0).norm();
-      for (uint32_t v : t) weight[v] += area / 3.0;
+      for (uint32_t v : t) weight[renumbering_.vertex_new[v]] += area / 3.0;
     }
     // The output vertex each input vertex was collapsed into (path compression).
     std::vector<uint32_t> root(n_in);
@@ -729,7 +710,7 @@ class Engine {
       tbb::parallel_for(tbb::blocked_range<size_t>(0, n_in, 4096), [&](const tbb::blocked_range<size_t>& range) {
         for (size_t s = range.begin(); s != range.end(); ++s) {
           if (weight[s] <= 0 || (flags_[root[s]] & kRemoved)) continue;
-          const Vec3d p = input_.positions[s].cast<double>();
+          const Vec3d p = input_position(static_cast<uint32_t>(s));
           uint32_t face = kNone;
           Vec3d l = Vec3d::Zero();
           double d2 = std::numeric_limits<double>::infinity();
@@ -789,7 +770,7 @@ class Engine {
             const uint32_t s = samples[i];
             const Eigen::Vector3f& l = bary[s];
             const Vec3d q = l[0] * pos_[t[0]] + l[1] * pos_[t[1]] + l[2] * pos_[t[2]];
-            const double r = n.dot(q - input_.positions[s].cast<double>());
+            const double r = n.dot(q - input_position(s));
             s2 += weight[s] * l[k] * l[k];
             s1 += weight[s] * l[k] * r;
           }
@@ -848,7 +829,7 @@ class Engine {
 
   // The result in the order of the original input (`renumbering` maps it to
   // the engine's input).
-  Mesh Output(const Renumbering& renumbering, const Mesh& original, SimplifyReport* report) const;
+  Mesh Output(SimplifyReport* report) const;
 
  private:
   struct CellResult {
@@ -889,10 +870,11 @@ class Engine {
     attrs_.resize(num_attrs_ * pos_.size());
     for (size_t v = 0; v < pos_.size(); ++v) {
       float* out = &attrs_[v * num_attrs_];
+      const uint32_t old = renumbering_.vertex_old[v];
       if (input_.HasColors()) {
-        for (int k = 0; k < 3; ++k) *out++ = input_.colors[v][k];
+        for (int k = 0; k < 3; ++k) *out++ = input_.colors[old][k];
       }
-      for (const NamedScalar& s : input_.vertex_scalars) *out++ = s.values[v];
+      for (const NamedScalar& s : input_.vertex_scalars) *out++ = s.values[old];
     }
   }
 
@@ -1439,7 +1421,8 @@ class Engine {
   }
 
   const SimplifyOptions& options_;
-  const Mesh& input_;
+  const Mesh& input_;               // in its own numbering
+  const Renumbering& renumbering_;  // input_ <-> the engine's numbering
   BigVector<Vec3d> pos_;
   BigVector<Face> faces_;
   std::vector<uint8_t> face_dead_;
@@ -1462,7 +1445,8 @@ class Engine {
   tbb::enumerable_thread_specific<Scratch> scratch_;
 };
 
-Mesh Engine::Output(const Renumbering& renumbering, const Mesh& original, SimplifyReport* report) const {
+Mesh Engine::Output(SimplifyReport* report) const {
+  const Renumbering& renumbering = renumbering_;
   Mesh out;
   std::vector<uint32_t> remap(pos_.size(), kNone);
   for (uint32_t v : renumbering.vertex_new) {
@@ -1489,12 +1473,13 @@ Mesh Engine::Output(const Renumbering& renumbering, const Mesh& original, Simpli
   }
   out.face_scalars.resize(input_.face_scalars.size());
   for (size_t k = 0; k < out.face_scalars.size(); ++k) out.face_scalars[k].name = input_.face_scalars[k].name;
-  for (uint32_t f : renumbering.face_new) {
+  for (size_t old = 0; old < renumbering.face_new.size(); ++old) {
+    const uint32_t f = renumbering.face_new[old];
     if (face_dead_[f]) continue;
     const Face& t = faces_[f];
     out.faces.push_back({remap[t[0]], remap[t[1]], remap[t[2]]});
     for (size_t k = 0; k < out.face_scalars.size(); ++k) {
-      out.face_scalars[k].values.push_back(input_.face_scalars[k].values[f]);
+      out.face_scalars[k].values.push_back(input_.face_scalars[k].values[old]);
     }
   }
   if (input_.HasNormals()) {
@@ -1508,7 +1493,7 @@ Mesh Engine::Output(const Renumbering& renumbering, const Mesh& original, Simpli
       n = len > 0 ? Vec3f(n / len) : Vec3f(0, 0, 1);
     }
   }
-  report->dropped_wedge_uvs = original.HasWedgeUvs();
+  report->dropped_wedge_uvs = input_.HasWedgeUvs();
   return out;
 }
 
@@ -1618,9 +1603,8 @@ Mesh SimplifyMesh(const Mesh& input,
   tbb::task_arena arena(options.num_threads > 0 ? options.num_threads : tbb::task_arena::automatic);
   Mesh out;
   arena.execute([&] {
-    Renumbering renumbering;
-    const Mesh renumbered = MortonRenumbered(input, &renumbering);
-    Engine engine(renumbered, options);
+    const Renumbering renumbering = MortonRenumbering(input);
+    Engine engine(input, renumbering, options);
     const int64_t to_remove = engine.live_faces() - target;
     r.locked_vertices = engine.locked_vertices();
     if (to_remove > 0) {
@@ -1637,7 +1621,7 @@ Mesh SimplifyMesh(const Mesh& input,
     if (progress)
       progress(static_cast<uint64_t>(std::max<int64_t>(0, to_remove)),
                static_cast<uint64_t>(std::max<int64_t>(0, to_remove)));
-    out = engine.Output(renumbering, input, &r);
+    out = engine.Output(&r);
   });
   r.output_vertices = static_cast<int64_t>(out.NumVertices());
   r.output_faces = static_cast<int64_t>(out.NumFaces());
