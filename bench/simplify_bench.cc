@@ -239,12 +239,7 @@ int main(int argc, char** argv) {
   int repeat = 3, slow_repeat = 1, sphere_levels = 7;
   int64_t samples = 1000000;
   std::vector<double> ratios = {0.1, 0.01};
-  std::vector<std::string> engines = {"meshoptimizer",
-                                      "meshloc",
-                                      "meshloc-gh",
-                                      "cgal-lt",
-                                      "cgal-gh",
-                                      "openmesh"};  // meshoptimizer first: the ratios refer to it
+  std::vector<std::string> engines = {"meshoptimizer", "meshloc", "meshloc-gh", "cgal-lt", "cgal-gh", "openmesh"};
   bool no_dragon = false, no_synthetic = false, no_two_threads = false;
   CLI::App app("meshloc's simplifier against meshoptimizer, CGAL and OpenMesh; prints a Markdown table.",
                "simplify_bench");
@@ -272,12 +267,11 @@ int main(int argc, char** argv) {
 
   std::printf(
       "| input | engine | faces in -> out | 1 thread wall (s) | 1 thread CPU (s) | 2 threads wall (CPU) (s) | "
-      "CPU / meshopt CPU | RMS | max | RMS / diag | max / diag |\n"
-      "|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "CPU / meshopt CPU | 2 threads wall / meshopt wall | RMS | max | RMS / diag | max / diag |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& [name, mesh] : inputs) {
     for (double ratio : ratios) {
       const auto target = static_cast<int64_t>(std::llround(ratio * static_cast<double>(mesh.NumFaces())));
-      double meshopt_seconds = 0;
       // Each engine's function, whether it runs in parallel, whether it is slow.
       struct Slot {
         std::string name;
@@ -330,20 +324,31 @@ int main(int argc, char** argv) {
           }
         }
       }
+      // The ratios refer to meshoptimizer's one-thread run (CPU and wall time
+      // of its best round), wherever it is in --engines.
+      double meshopt_seconds = 0, meshopt_wall = 0;
+      for (const Slot& slot : slots) {
+        if (slot.name == "meshoptimizer") {
+          meshopt_seconds = slot.best.cpu_seconds;
+          meshopt_wall = slot.best.seconds;
+        }
+      }
       for (Slot& slot : slots) {
         const std::string& engine_name = slot.name;
         const bool parallel = slot.parallel;
         const Run& best = slot.best;
         const double two_threads = slot.two_threads, two_threads_cpu = slot.two_threads_cpu;
-        if (engine_name == "meshoptimizer") meshopt_seconds = best.cpu_seconds;
         const meshloc::mesh::MeshDistance d = meshloc::mesh::MeasureMeshDistance(mesh, best.mesh, distance_options);
         char ratio_text[32] = "";
         if (meshopt_seconds > 0)
           std::snprintf(ratio_text, sizeof(ratio_text), "%.2fx", best.cpu_seconds / meshopt_seconds);
-        char two_text[32] = "";
-        if (parallel && !no_two_threads)
+        char two_text[32] = "", two_ratio_text[32] = "";
+        if (parallel && !no_two_threads) {
           std::snprintf(two_text, sizeof(two_text), "%.3f (CPU %.3f)", two_threads, two_threads_cpu);
-        std::printf("| %s | %s | %zu -> %zu | %.3f | %.3f | %s | %s | %.3g | %.3g | %.3g | %.3g |\n",
+          if (meshopt_wall > 0)
+            std::snprintf(two_ratio_text, sizeof(two_ratio_text), "%.2fx", two_threads / meshopt_wall);
+        }
+        std::printf("| %s | %s | %zu -> %zu | %.3f | %.3f | %s | %s | %s | %.3g | %.3g | %.3g | %.3g |\n",
                     name.c_str(),
                     engine_name.c_str(),
                     mesh.NumFaces(),
@@ -352,6 +357,7 @@ int main(int argc, char** argv) {
                     best.cpu_seconds,
                     two_text,
                     ratio_text,
+                    two_ratio_text,
                     d.rms,
                     d.max,
                     d.rms_relative,
