@@ -278,18 +278,17 @@ struct StarSums {
   }
 };
 
-// A candidate collapse in the heap: keep `a`, remove `b`. `key` packs the
-// cost's float bits above `a`, so the heap compares one integer, then `b`, in
-// the order of (cost, a, b): both evaluations clamp the cost with
-// std::max(0.0, cost), which also turns NaN into +0, and the bits of floats
-// >= +0 (+inf included) order as their values do.
+// A candidate collapse in the queue: keep `a`, remove `b`. `key` packs the
+// cost's float bits above `a`; the queue orders by the cost bits (both
+// evaluations clamp the cost with std::max(0.0, cost), which also turns NaN
+// into +0, and the bits of floats >= +0, +inf included, order as their values
+// do), and EntryGreater compares whole entries (cost, a, b).
 // `stamp` is the sum of both vertex versions when it was pushed (mod 2^16);
 // versions only grow, so an equal sum means neither vertex changed since
 // (lazy invalidation; a wrap-around match would only reorder, since a popped
 // entry's placement is computed afresh). `touch` is the same for the touch
 // counts (a neighbour's collapse changed the vertex's faces): such an entry's
-// memoryless cost is re-evaluated when it is popped. 16 bytes, so a 4-ary
-// node's children share one cache line.
+// memoryless cost is re-evaluated when it is popped. 16 bytes.
 struct Entry {
   uint64_t key;
   uint32_t b;
@@ -300,18 +299,6 @@ struct Entry {
 };
 struct EntryGreater {
   bool operator()(const Entry& x, const Entry& y) const { return x.key > y.key || (x.key == y.key && x.b > y.b); }
-};
-
-// Allocates on 64-byte boundaries (cache lines).
-template <typename T>
-struct CacheLineAllocator {
-  using value_type = T;
-  CacheLineAllocator() = default;
-  template <typename U>
-  explicit CacheLineAllocator(const CacheLineAllocator<U>& /*other*/) {}
-  T* allocate(size_t n) { return static_cast<T*>(::operator new (n * sizeof(T), std::align_val_t{64})); }
-  void deallocate(T* p, size_t n) { ::operator delete (p, n * sizeof(T), std::align_val_t{64}); }
-  bool operator==(const CacheLineAllocator& /*other*/) const { return true; }
 };
 
 // Allocations of 2 MiB or more go on 2 MiB boundaries with the advice to use
@@ -343,66 +330,59 @@ struct HugePageAllocator {
 template <typename T>
 using BigVector = std::vector<T, HugePageAllocator<T>>;
 
-// A 4-ary min-heap in EntryGreater's order (cost, then a, then b): half the
-// depth of a binary heap. Node i is stored at v_[i + 3] in a cache-aligned
-// buffer, so the four children 4i+1..4i+4 of every node fill exactly one
-// 64-byte line: a level of a pop reads one line.
-class EntryHeap {
+// A monotone radix queue (Ahuja, Mehlhorn, Orlin & Tarjan 1990) on the
+// cost's float bits, the upper half of Entry::key: bucket 0 holds the
+// entries at the last popped cost, bucket i the ones whose cost bits first
+// differ from it in bit i - 1. A pop takes from bucket 0, refilling it when
+// empty from the first non-empty bucket (whose entries all move to lower
+// buckets), so the work is sequential scans instead of a heap's sift-downs,
+// and stale entries cost little. Pops never decrease: an entry pushed below
+// the last popped cost is queued at that cost, i.e. it comes next, as it
+// would from a heap. Entries of equal cost come out last in, first out.
+class EntryQueue {
  public:
-  EntryHeap() { clear(); }
-  bool empty() const { return v_.size() == kPad; }
-  void clear() { v_.assign(kPad, Entry{0, 0, 0, 0}); }
-  // Appends without ordering; Build() orders everything appended.
-  void Append(const Entry& e) { v_.push_back(e); }
-  void Build() {
-    const size_t n = size();
-    if (n < 2) return;
-    for (size_t i = (n - 2) / 4 + 1; i-- > 0;) SiftDown(i, at(i));
+  bool empty() const { return size_ == 0; }
+  void clear() {
+    for (auto& b : buckets_) b.clear();
+    size_ = 0;
+    last_ = 0;
   }
-  void Push(const Entry& e) {
-    size_t i = size();
-    v_.push_back(e);
-    while (i > 0) {
-      const size_t parent = (i - 1) / 4;
-      if (!Before(e, at(parent))) break;
-      at(i) = at(parent);
-      i = parent;
-    }
-    at(i) = e;
+  void Push(Entry e) {
+    const uint32_t cost = std::max(Cost(e), last_);
+    e.key = (uint64_t{cost} << 32) | e.a();
+    buckets_[Bucket(cost)].push_back(e);
+    ++size_;
   }
-  const Entry& Top() const { return v_[kPad]; }
+  // The next entry; !empty().
+  const Entry& Top() {
+    if (buckets_[0].empty()) Refill();
+    return buckets_[0].back();
+  }
   Entry Pop() {
-    const Entry top = v_[kPad];
-    const Entry last = v_.back();
-    v_.pop_back();
-    if (!empty()) SiftDown(0, last);
-    return top;
+    if (buckets_[0].empty()) Refill();
+    const Entry e = buckets_[0].back();
+    buckets_[0].pop_back();
+    --size_;
+    return e;
   }
 
  private:
-  static constexpr size_t kPad = 3;
-  size_t size() const { return v_.size() - kPad; }
-  Entry& at(size_t i) { return v_[i + kPad]; }
-  static bool Before(const Entry& x, const Entry& y) { return EntryGreater()(y, x); }
-  // Places e at hole i or below it.
-  void SiftDown(size_t i, Entry e) {
-    const size_t n = size();
-    for (;;) {
-      const size_t first = 4 * i + 1;
-      if (first >= n) break;
-      size_t best = first;
-      const size_t end = std::min(first + 4, n);
-      for (size_t c = first + 1; c < end; ++c) {
-        if (Before(at(c), at(best))) best = c;
-      }
-      if (!Before(at(best), e)) break;
-      at(i) = at(best);
-      i = best;
-    }
-    at(i) = e;
+  static uint32_t Cost(const Entry& e) { return static_cast<uint32_t>(e.key >> 32); }
+  size_t Bucket(uint32_t cost) const { return cost == last_ ? 0 : 32 - std::countl_zero(cost ^ last_); }
+  void Refill() {
+    size_t i = 1;
+    while (buckets_[i].empty()) ++i;
+    std::vector<Entry>& from = buckets_[i];
+    uint32_t least = Cost(from[0]);
+    for (const Entry& e : from) least = std::min(least, Cost(e));
+    last_ = least;
+    for (const Entry& e : from) buckets_[Bucket(Cost(e))].push_back(e);
+    from.clear();
   }
 
-  std::vector<Entry, CacheLineAllocator<Entry>> v_;
+  std::vector<Entry> buckets_[33];
+  size_t size_ = 0;
+  uint32_t last_ = 0;
 };
 
 struct Candidate {
@@ -416,7 +396,7 @@ struct Scratch {
   std::vector<uint32_t> mark;
   uint32_t stamp = 0;
   std::vector<uint32_t> neighbors;
-  EntryHeap heap;  // reused across regions: no page faults per cell
+  EntryQueue heap;  // reused across regions: its buckets keep their capacity
 
   uint32_t Next(size_t num_vertices) {
     if (mark.size() < num_vertices || stamp >= kNone - 4) {
@@ -1331,7 +1311,7 @@ class Engine {
     CellResult result;
     if (budget <= 0) return result;
     Scratch& scratch = scratch_.local();
-    EntryHeap& heap = scratch.heap;
+    EntryQueue& heap = scratch.heap;  // the candidate collapses
     Entry overshoot{0, 0, 0, 0};
     bool has_overshoot = false;
     int64_t collapses_in_round = 1;
@@ -1344,10 +1324,9 @@ class Engine {
         if (!Collapsible(v, region)) continue;
         Neighbors(v, &scratch);
         for (uint32_t w : scratch.neighbors) {
-          if (w > v && Collapsible(w, region)) heap.Append(MakeEntry(v, w));
+          if (w > v && Collapsible(w, region)) heap.Push(MakeEntry(v, w));
         }
       }
-      heap.Build();
       while (!heap.empty() && result.faces_removed < budget) {
         Entry e = heap.Pop();
         if (e.stamp != Stamp(e.a(), e.b)) continue;
