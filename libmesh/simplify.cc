@@ -1593,9 +1593,11 @@ Mesh SimplifyMesh(const Mesh& input,
       const auto t1 = std::chrono::steady_clock::now();
       if (engine.live_faces() > target) engine.SerialPhase(target, &r, progress, to_remove);
       r.serial_seconds = seconds_since(t1);
-      const auto t2 = std::chrono::steady_clock::now();
-      engine.FitToInput(options.fit_passes, &r);
-      r.fit_seconds = seconds_since(t2);
+      if (options.fit_passes > 0) {  // its set-up alone is 1 % of a run
+        const auto t2 = std::chrono::steady_clock::now();
+        engine.FitToInput(options.fit_passes, &r);
+        r.fit_seconds = seconds_since(t2);
+      }
     }
     if (progress)
       progress(static_cast<uint64_t>(std::max<int64_t>(0, to_remove)),
