@@ -105,12 +105,12 @@ constexpr double kLtVolumeWeight = 0.5;
 constexpr double kLtBoundaryWeight = 0.5;
 const double kLtSin2Alpha = std::pow(std::sin(1.0 * std::numbers::pi / 180.0), 2);
 // A constraint whose normal is shorter than this fraction of the scale of the
-// terms it comes from is rounding noise, not geometry: the star sums are kept
-// by adding and subtracting faces in world coordinates, so a direction in
+// terms it comes from is rounding noise, not geometry: in a direction in
 // which the objective is flat (a planar star, a boundary term scaled by a
-// zero edge length) keeps entries around 1e-17 of the others, whose direction
+// zero edge length) the sums keep entries of rounding size, whose direction
 // passes the angle test and whose solve put vertices kilometres away at a
-// cost of about 0 (the demo's p9c). Such a direction is left to the next
+// cost of about 0 (the demo's p9c, when the sums were still kept
+// incrementally in world coordinates). Such a direction is left to the next
 // term (finally the triangle-shape term), as an exactly zero one is.
 constexpr double kLtRelativeTolerance = 1e-8;
 
@@ -233,10 +233,10 @@ struct Quadric {
   double Eval(const Vec3d& x) const { return x.dot(Ax(x)) + 2.0 * (b0 * x.x() + b1 * x.y() + b2 * x.z()) + c; }
 };
 
-// Sums over the current faces t around a vertex, for Lindstrom-Turk costs
-// in O(1) per edge: with n_t = (p1 - p0) x (p2 - p0) and d_t = n_t . p0,
-// sum n n^T (6 entries), sum d n, sum d^2, sum n, sum d, and the sum and
-// count of the corners other than the vertex.
+// Sums over the faces t of an edge's star, for the Lindstrom-Turk cost: with
+// n_t = (p1 - p0) x (p2 - p0) and d_t = n_t . p0, sum n n^T (6 entries),
+// sum d n, sum d^2, sum n, sum d, and the sum and count of the link corners
+// (the new vertex's neighbours, once per face).
 struct StarSums {
   double h[6] = {0, 0, 0, 0, 0, 0};
   Vec3d g = Vec3d::Zero();
@@ -246,35 +246,22 @@ struct StarSums {
   Vec3d link = Vec3d::Zero();
   double num_link = 0;
 
-  // Adds (sign +1) or removes (-1) face (p0, p1, p2); `others` is the sum of
-  // its corners counted in `link`, `num_others` their number.
-  void AddFace(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2, const Vec3d& others, int num_others, double sign) {
+  // Adds face (p0, p1, p2) with `num_others` link corners summing to `others`.
+  void AddFace(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2, const Vec3d& others, int num_others) {
     const Vec3d nt = (p1 - p0).cross(p2 - p0);
-    AddTerms(nt, nt.dot(p0), others, num_others, sign);
-  }
-  // The same with the face's n_t and d_t given.
-  void AddTerms(const Vec3d& nt, double dt, const Vec3d& others, int num_others, double sign) {
-    h[0] += sign * nt.x() * nt.x();
-    h[1] += sign * nt.x() * nt.y();
-    h[2] += sign * nt.x() * nt.z();
-    h[3] += sign * nt.y() * nt.y();
-    h[4] += sign * nt.y() * nt.z();
-    h[5] += sign * nt.z() * nt.z();
-    g += (sign * dt) * nt;
-    k += sign * dt * dt;
-    n += sign * nt;
-    d += sign * dt;
-    link += sign * others;
-    num_link += sign * num_others;
-  }
-  void Add(const StarSums& o) {
-    for (int i = 0; i < 6; ++i) h[i] += o.h[i];
-    g += o.g;
-    k += o.k;
-    n += o.n;
-    d += o.d;
-    link += o.link;
-    num_link += o.num_link;
+    const double dt = nt.dot(p0);
+    h[0] += nt.x() * nt.x();
+    h[1] += nt.x() * nt.y();
+    h[2] += nt.x() * nt.z();
+    h[3] += nt.y() * nt.y();
+    h[4] += nt.y() * nt.z();
+    h[5] += nt.z() * nt.z();
+    g += dt * nt;
+    k += dt * dt;
+    n += nt;
+    d += dt;
+    link += others;
+    num_link += num_others;
   }
 };
 
@@ -535,18 +522,7 @@ class Engine {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const tbb::blocked_range<size_t>& r) {
       for (size_t v = r.begin(); v != r.end(); ++v) InitVertex(static_cast<uint32_t>(v));
     });
-    if (options.cost == SimplifyCost::kLindstromTurk) StartLindstromTurk();
-  }
-
-  // Lindstrom-Turk costs from here on: every live vertex's star sums.
-  void StartLindstromTurk() {
-    lindstrom_turk_ = true;
-    star_.resize(pos_.size());
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, pos_.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
-      for (size_t v = r.begin(); v != r.end(); ++v) {
-        if (!(flags_[v] & kRemoved)) UpdateStar(static_cast<uint32_t>(v));
-      }
-    });
+    lindstrom_turk_ = options.cost == SimplifyCost::kLindstromTurk;
   }
 
   int64_t live_faces() const { return live_faces_; }
@@ -927,26 +903,34 @@ class Engine {
     if (use_quadrics_) quadrics_[v] = q;
   }
 
-  // Recomputes star_[v] from v's current faces.
-  void UpdateStar(uint32_t v) {
-    StarSums sums;
-    ForFaces(v, [&](uint32_t f) {
-      const Face& t = faces_[f];
-      const Vec3d& p0 = pos_[t[0]];
-      const Vec3d& p1 = pos_[t[1]];
-      const Vec3d& p2 = pos_[t[2]];
-      sums.AddFace(p0, p1, p2, p0 + p1 + p2 - pos_[v], 2, 1.0);
-    });
-    star_[v] = sums;
-  }
-
   bool Collapsible(uint32_t v, uint32_t region) const {
     if (flags_[v] & (kRemoved | kLocked)) return false;
     return region == kNone || region_[v] == region;
   }
 
   Candidate Evaluate(uint32_t a, uint32_t b) const {
-    return lindstrom_turk_ ? EvaluateLindstromTurk(a, b) : EvaluateQuadric(a, b);
+    return lindstrom_turk_ ? EvaluateLindstromTurk(a, b, VertexStar(a)) : EvaluateQuadric(a, b);
+  }
+  // The same for several edges a-b in a row: `star_a` is VertexStar(a)
+  // (unused by the quadric cost).
+  Candidate Evaluate(uint32_t a, uint32_t b, const StarSums& star_a) const {
+    return lindstrom_turk_ ? EvaluateLindstromTurk(a, b, star_a) : EvaluateQuadric(a, b);
+  }
+
+  // The sums over a's current faces in coordinates relative to a, each face
+  // with its two corners other than a as link corners: the part of every
+  // a-b edge's star that does not depend on b, computed once for all of a's
+  // edges.
+  StarSums VertexStar(uint32_t a) const {
+    StarSums sums;
+    if (!lindstrom_turk_) return sums;
+    const Vec3d o = pos_[a];
+    ForFaces(a, [&](uint32_t f) {
+      const Face& t = faces_[f];
+      const Vec3d p0 = pos_[t[0]] - o, p1 = pos_[t[1]] - o, p2 = pos_[t[2]] - o;
+      sums.AddFace(p0, p1, p2, p0 + p1 + p2, 2);  // a is at the origin
+    });
+    return sums;
   }
 
   // Lindstrom & Turk's memoryless collapse (Vis 1998, TVCG 1999), evaluated
@@ -958,20 +942,25 @@ class Engine {
   // plus, scaled by the squared edge length, of the squared areas swept by
   // the boundary edges incident to a or b; (3) triangle shape: the least sum
   // of squared lengths of v's new edges. The cost is the objective of (2).
-  Candidate EvaluateLindstromTurk(uint32_t a, uint32_t b) const {
-    // The edge's star is both vertices' stars with the faces around the edge
-    // counted once.
-    StarSums sums = star_[a];
-    sums.Add(star_[b]);
-    ForFaces(a, [&](uint32_t f) {
+  Candidate EvaluateLindstromTurk(uint32_t a, uint32_t b, const StarSums& star_a) const {
+    // The sums over the edge's star (the faces of a and of b, those around
+    // the edge once), in coordinates relative to a: summed afresh from the
+    // current faces, so nothing is kept per vertex or updated by collapses,
+    // and the terms of nearby faces do not cancel at world-coordinate scale.
+    // The link corners are the corners other than a and b, each once per
+    // face: a's star counted b in each shared face, which takes it out.
+    const Vec3d o = pos_[a];
+    const Vec3d ob = pos_[b] - o;
+    StarSums sums = star_a;
+    ForFaces(b, [&](uint32_t f) {
       const Face& t = faces_[f];
-      if (t[0] != b && t[1] != b && t[2] != b) return;
-      const Vec3d& p0 = pos_[t[0]];
-      const Vec3d& p1 = pos_[t[1]];
-      const Vec3d& p2 = pos_[t[2]];
-      // a's star counted b and the third corner, b's star a and the third
-      // corner: keep the third corner once.
-      sums.AddFace(p0, p1, p2, p0 + p1 + p2, 3, -1.0);
+      if (t[0] == a || t[1] == a || t[2] == a) {
+        sums.link -= ob;
+        sums.num_link -= 1;
+        return;
+      }
+      const Vec3d p0 = pos_[t[0]] - o, p1 = pos_[t[1]] - o, p2 = pos_[t[2]] - o;
+      sums.AddFace(p0, p1, p2, p0 + p1 + p2 - ob, 2);
     });
     // Objective x^T h x - 2 g^T x + k (h symmetric, 6 entries); the volume of
     // tetrahedron (v, t) is (n_t . v - d_t) / 6.
@@ -984,7 +973,7 @@ class Engine {
       // Boundary edges x-u (x = a or b, in one face): the area swept when x
       // moves to v is |(p_x - v) x (p_u - v)| / 2 = |e x v + p_x x p_u| / 2
       // with e = p_u - p_x.
-      const double scale = kLtBoundaryWeight * boundary_weight_ * (pos_[b] - pos_[a]).squaredNorm() / 4.0;
+      const double scale = kLtBoundaryWeight * boundary_weight_ * ob.squaredNorm() / 4.0;
       auto boundary_edges = [&](uint32_t x) {
         if (!(flags_[x] & kBoundary)) return;
         struct Edge {
@@ -1006,8 +995,8 @@ class Engine {
         });
         for (int i = 0; i < num; ++i) {
           if (edges[i].count != 1) continue;
-          const Vec3d& px = pos_[x];
-          const Vec3d& pu = pos_[edges[i].u];
+          const Vec3d px = pos_[x] - o;
+          const Vec3d pu = pos_[edges[i].u] - o;
           const Vec3d e = pu - px;
           const Vec3d m = px.cross(pu);
           // |e x v + m|^2 = v^T (|e|^2 I - e e^T) v + 2 v . (m x e) + |m|^2.
@@ -1034,8 +1023,8 @@ class Engine {
     if (sums.num_link > 0.5) c.AddScaledIdentityObjective(sums.num_link, sums.link);
     Candidate best;
     Vec3d v;
-    if (!c.Solve(&v)) v = 0.5 * (pos_[a] + pos_[b]);
-    best.position = v;
+    if (!c.Solve(&v)) v = 0.5 * ob;
+    best.position = o + v;
     best.cost = std::max(0.0, v.dot(hm * v) - 2.0 * g.dot(v) + k);
     return best;
   }
@@ -1190,45 +1179,6 @@ class Engine {
       ForFaces(a, nearest);
       ForFaces(b, nearest);
     }
-    if (lindstrom_turk_) {
-      // Every face of the edge's star changes: its corners other than a and b
-      // get the difference of its new and old terms in one update, the third
-      // corner of a removed face loses its terms, and a's new star is summed.
-      StarSums sums;
-      auto update = [&](uint32_t f, uint32_t moved, uint32_t other) {
-        const Face& t = faces_[f];
-        const Vec3d& p0 = pos_[t[0]];
-        const Vec3d& p1 = pos_[t[1]];
-        const Vec3d& p2 = pos_[t[2]];
-        const Vec3d sum = p0 + p1 + p2;
-        const Vec3d nt = (p1 - p0).cross(p2 - p0);
-        const double dt = nt.dot(p0);
-        if (t[0] == other || t[1] == other || t[2] == other) {
-          if (moved == a) {  // removed; seen once, from a
-            for (uint32_t w : t) {
-              if (w != a && w != b) star_[w].AddTerms(nt, dt, sum - pos_[w], 2, -1.0);
-            }
-          }
-          return;
-        }
-        const Vec3d q0 = t[0] == moved ? p : p0;
-        const Vec3d q1 = t[1] == moved ? p : p1;
-        const Vec3d q2 = t[2] == moved ? p : p2;
-        const Vec3d sum_new = q0 + q1 + q2;
-        const Vec3d nt_new = (q1 - q0).cross(q2 - q0);
-        const double dt_new = nt_new.dot(q0);
-        sums.AddTerms(nt_new, dt_new, sum_new - p, 2, 1.0);
-        StarSums delta;
-        delta.AddTerms(nt_new, dt_new, sum_new, 0, 1.0);
-        delta.AddTerms(nt, dt, sum, 0, -1.0);
-        for (uint32_t w : t) {
-          if (w != moved) star_[w].Add(delta);
-        }
-      };
-      ForFaces(a, [&](uint32_t f) { update(f, a, b); });
-      ForFaces(b, [&](uint32_t f) { update(f, b, a); });
-      star_[a] = sums;
-    }
     int removed = 0;
     ForFaces(b, [&](uint32_t f) {
       Face& t = faces_[f];
@@ -1299,7 +1249,9 @@ class Engine {
   Entry MakeEntry(uint32_t a, uint32_t b, const Candidate& c) const {
     return Entry{Entry::Key(static_cast<float>(c.cost), a), b, Stamp(a, b), Touch(a, b)};
   }
-  Entry MakeEntry(uint32_t a, uint32_t b) const { return MakeEntry(a, b, Evaluate(a, b)); }
+  Entry MakeEntry(uint32_t a, uint32_t b, const StarSums& star_a) const {
+    return MakeEntry(a, b, Evaluate(a, b, star_a));
+  }
 
   // Greedy collapses among `vertices` (all in `region`, or any when region is
   // kNone) until `budget` faces are removed or no valid collapse remains.
@@ -1323,8 +1275,15 @@ class Engine {
       for (uint32_t v : vertices) {
         if (!Collapsible(v, region)) continue;
         Neighbors(v, &scratch);
+        StarSums star_v;
+        bool have_star = false;
         for (uint32_t w : scratch.neighbors) {
-          if (w > v && Collapsible(w, region)) heap.Push(MakeEntry(v, w));
+          if (w < v || !Collapsible(w, region)) continue;
+          if (!have_star) {
+            star_v = VertexStar(v);
+            have_star = true;
+          }
+          heap.Push(MakeEntry(v, w, star_v));
         }
       }
       while (!heap.empty() && result.faces_removed < budget) {
@@ -1370,10 +1329,9 @@ class Engine {
           // are stale, re-evaluated when popped.
           for (uint32_t w : scratch.neighbors) ++touch_[w];
         }
+        const StarSums star_a = VertexStar(e.a());
         for (uint32_t w : scratch.neighbors) {
-          if (Collapsible(w, region)) {
-            heap.Push(MakeEntry(e.a(), w));
-          }
+          if (Collapsible(w, region)) heap.Push(MakeEntry(e.a(), w, star_a));
         }
       }
       if (result.faces_removed < budget && has_overshoot && overshoot.stamp == Stamp(overshoot.a(), overshoot.b)) {
@@ -1412,7 +1370,6 @@ class Engine {
   std::vector<uint32_t> version_;
   std::vector<uint32_t> touch_;  // Lindstrom-Turk: changes of a vertex's faces by its neighbours' collapses
   std::vector<Quadric> quadrics_;
-  BigVector<StarSums> star_;  // Lindstrom-Turk only
   std::vector<uint32_t> region_;
   size_t num_attrs_ = 0;
   std::vector<float> attrs_;
