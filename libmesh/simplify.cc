@@ -175,6 +175,8 @@ class LtConstraints {
   void AddScaledIdentityObjective(double s, const Vec3d& g) {
     AddQuadraticObjective([&](const Vec3d& q) { return Vec3d(s * q); }, s * s, g);
   }
+  // Whether three constraints fix v.
+  bool complete() const { return n_ == 3; }
   // Cramer's rule: v = (b0 a1 x a2 + b1 a2 x a0 + b2 a0 x a1) / det.
   bool Solve(Vec3d* v) const {
     if (n_ < 3) return false;
@@ -235,19 +237,15 @@ struct Quadric {
 
 // Sums over the faces t of an edge's star, for the Lindstrom-Turk cost: with
 // n_t = (p1 - p0) x (p2 - p0) and d_t = n_t . p0, sum n n^T (6 entries),
-// sum d n, sum d^2, sum n, sum d, and the sum and count of the link corners
-// (the new vertex's neighbours, once per face).
+// sum d n, sum d^2, sum n and sum d.
 struct StarSums {
   double h[6] = {0, 0, 0, 0, 0, 0};
   Vec3d g = Vec3d::Zero();
   double k = 0;
   Vec3d n = Vec3d::Zero();
   double d = 0;
-  Vec3d link = Vec3d::Zero();
-  double num_link = 0;
 
-  // Adds face (p0, p1, p2) with `num_others` link corners summing to `others`.
-  void AddFace(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2, const Vec3d& others, int num_others) {
+  void AddFace(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2) {
     const Vec3d nt = (p1 - p0).cross(p2 - p0);
     const double dt = nt.dot(p0);
     h[0] += nt.x() * nt.x();
@@ -260,8 +258,6 @@ struct StarSums {
     k += dt * dt;
     n += nt;
     d += dt;
-    link += others;
-    num_link += num_others;
   }
 };
 
@@ -928,7 +924,7 @@ class Engine {
     ForFaces(a, [&](uint32_t f) {
       const Face& t = faces_[f];
       const Vec3d p0 = pos_[t[0]] - o, p1 = pos_[t[1]] - o, p2 = pos_[t[2]] - o;
-      sums.AddFace(p0, p1, p2, p0 + p1 + p2, 2);  // a is at the origin
+      sums.AddFace(p0, p1, p2);
     });
     return sums;
   }
@@ -947,20 +943,13 @@ class Engine {
     // the edge once), in coordinates relative to a: summed afresh from the
     // current faces, so nothing is kept per vertex or updated by collapses,
     // and the terms of nearby faces do not cancel at world-coordinate scale.
-    // The link corners are the corners other than a and b, each once per
-    // face: a's star counted b in each shared face, which takes it out.
     const Vec3d o = pos_[a];
     const Vec3d ob = pos_[b] - o;
     StarSums sums = star_a;
     ForFaces(b, [&](uint32_t f) {
       const Face& t = faces_[f];
-      if (t[0] == a || t[1] == a || t[2] == a) {
-        sums.link -= ob;
-        sums.num_link -= 1;
-        return;
-      }
-      const Vec3d p0 = pos_[t[0]] - o, p1 = pos_[t[1]] - o, p2 = pos_[t[2]] - o;
-      sums.AddFace(p0, p1, p2, p0 + p1 + p2 - ob, 2);
+      if (t[0] == a || t[1] == a || t[2] == a) return;
+      sums.AddFace(pos_[t[0]] - o, pos_[t[1]] - o, pos_[t[2]] - o);
     });
     // Objective x^T h x - 2 g^T x + k (h symmetric, 6 entries); the volume of
     // tetrahedron (v, t) is (n_t . v - d_t) / 6.
@@ -1020,7 +1009,27 @@ class Engine {
     // as a closed star's normals cancel.
     c.Add(sums.n, sums.d, sums.h[0] + sums.h[3] + sums.h[5]);
     c.AddObjective(hm, g);
-    if (sums.num_link > 0.5) c.AddScaledIdentityObjective(sums.num_link, sums.link);
+    if (!c.complete()) {
+      // Triangle shape, needed only where the volumes leave v free (flat
+      // stars): the link corners are the corners other than a and b, once
+      // per face (a shared face's third corner once).
+      Vec3d link = Vec3d::Zero();
+      double num_link = 0;
+      ForFaces(a, [&](uint32_t f) {
+        const Face& t = faces_[f];
+        const Vec3d others = (pos_[t[0]] - o) + (pos_[t[1]] - o) + (pos_[t[2]] - o);  // a is at the origin
+        const bool shared = t[0] == b || t[1] == b || t[2] == b;
+        link += shared ? Vec3d(others - ob) : others;
+        num_link += shared ? 1 : 2;
+      });
+      ForFaces(b, [&](uint32_t f) {
+        const Face& t = faces_[f];
+        if (t[0] == a || t[1] == a || t[2] == a) return;
+        link += (pos_[t[0]] - o) + (pos_[t[1]] - o) + (pos_[t[2]] - o) - ob;
+        num_link += 2;
+      });
+      if (num_link > 0.5) c.AddScaledIdentityObjective(num_link, link);
+    }
     Candidate best;
     Vec3d v;
     if (!c.Solve(&v)) v = 0.5 * ob;
