@@ -27,7 +27,11 @@
 //
 //   poisson_bench [--points N] [--depths 8,10,12] [--threads 1] [--repeat 1] [--data DIR]
 //                 [--work DIR] [--engines native,colmap] [--fused PLY [--gt MESH]]
-//                 [--inputs sphere,kitten.xyz,building.ply,fused] [--samples N]
+//                 [--inputs sphere,kitten.xyz,building.ply,fused] [--samples N] [--degree 1|2]
+//                 [--solver_iterations N]
+// --degree: the native engine's B-spline degree (passed to ml-poisson; use
+// a separate --work folder per degree, the native meshes have one name);
+// --solver_iterations: passed to the native runs (default: ml-poisson's).
 // DIR defaults: $MESHLOC_TESTDATA (CGAL's kitten.xyz and building.ply are
 // used when present) and $TMPDIR/poisson_bench; --fused adds a dataset's
 // dense/fused.ply, --gt its ground-truth mesh (default: <dataset>/gt/scene.ply
@@ -351,6 +355,8 @@ int main(int argc, char** argv) {
   std::vector<std::string> engines = {"native", "colmap"};
   int threads = 1;
   int repeat = 1;
+  int degree = 1;             // the native engine's B-spline degree (ml-poisson --degree)
+  int solver_iterations = 0;  // ml-poisson --solver_iterations for the native engine (0: its default)
   const char* env_data = std::getenv("MESHLOC_TESTDATA");
   fs::path data = env_data ? env_data : "";
   const char* tmp = std::getenv("TMPDIR");
@@ -368,6 +374,10 @@ int main(int argc, char** argv) {
       for (const auto& d : Split(value())) depths.push_back(std::stoi(d));
     } else if (a == "--threads")
       threads = std::stoi(value());
+    else if (a == "--degree")
+      degree = std::stoi(value());
+    else if (a == "--solver_iterations")
+      solver_iterations = std::stoi(value());
     else if (a == "--repeat")
       repeat = std::max(1, std::stoi(value()));
     else if (a == "--data")
@@ -466,22 +476,26 @@ int main(int argc, char** argv) {
         for (const std::string engine : {"native", "colmap"}) {
           if (std::find(engines.begin(), engines.end(), engine) == engines.end()) continue;
           const fs::path out = work / (label + "_" + engine + "_" + std::to_string(depth) + ".ply");
-          const std::vector<std::string> cmd = {"/usr/bin/time",
-                                                "-v",
-                                                (bin / "ml-poisson").string(),
-                                                "--quiet",
-                                                "--engine",
-                                                engine,
-                                                "--input",
-                                                path,
-                                                "--output",
-                                                out.string(),
-                                                "--depth",
-                                                std::to_string(depth),
-                                                "--threads",
-                                                std::to_string(threads),
-                                                "--color",
-                                                "0"};
+          std::vector<std::string> cmd = {"/usr/bin/time",
+                                          "-v",
+                                          (bin / "ml-poisson").string(),
+                                          "--quiet",
+                                          "--engine",
+                                          engine,
+                                          "--input",
+                                          path,
+                                          "--output",
+                                          out.string(),
+                                          "--depth",
+                                          std::to_string(depth),
+                                          "--threads",
+                                          std::to_string(threads),
+                                          "--color",
+                                          "0"};
+          if (engine == "native") cmd.insert(cmd.end(), {"--degree", std::to_string(degree)});
+          if (engine == "native" && solver_iterations > 0) {
+            cmd.insert(cmd.end(), {"--solver_iterations", std::to_string(solver_iterations)});
+          }
           const double load = LoadAverage();
           meshloc::ProcessResult result = meshloc::RunProcess(cmd);
           if (result.exit_code != 0) {

@@ -104,8 +104,9 @@ void PoissonOptions::Check() const {
   ThrowUnless(std::isfinite(trim) && trim >= 0.0 && trim < 17.0, {"", -1, "trim"}, "must be in [0, 17)");
   ThrowUnless(
       island_area_fraction >= 0.0 && island_area_fraction < 1.0, {"", -1, "island_area_fraction"}, "must be in [0, 1)");
-  ThrowUnless(max_solver_iterations >= 1, {"", -1, "max_solver_iterations"}, "must be >= 1");
+  ThrowUnless(max_solver_iterations >= 0, {"", -1, "max_solver_iterations"}, "must be >= 0 (0 = the degree's default)");
   ThrowUnless(solver_tolerance > 0.0 && solver_tolerance < 1.0, {"", -1, "solver_tolerance"}, "must be in (0, 1)");
+  ThrowUnless(degree == 1 || degree == 2, {"", -1, "degree"}, "must be 1 or 2, got " + std::to_string(degree));
   ThrowUnless(num_threads >= 0, {"", -1, "num_threads"}, "must be >= 0 (0 = all cores)");
   ThrowUnless(!colmap_path.empty(), {"", -1, "colmap_path"}, "must not be empty");
 }
@@ -116,6 +117,7 @@ Json PoissonReport::ToJson() const {
   Json peak_after = Json::object();
   for (const auto& [name, bytes] : peak_memory_after) peak_after[name] = bytes;
   return Json{{"engine", engine},
+              {"degree", degree},
               {"input_points", input_points},
               {"skipped_normals", skipped_normals},
               {"used_points", used_points},
@@ -154,6 +156,7 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
   PoissonReport& rep = report ? *report : local;
   rep = PoissonReport{};
   rep.engine = "native";
+  rep.degree = options.degree;
   rep.input_points = cloud.NumPoints();
   rep.requested_depth = options.depth;
   ThrowUnless(cloud.NumPoints() > 0, {source, -1, ""}, "the point cloud is empty");
@@ -275,9 +278,11 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
     pr::SolverOptions solver_options;
     solver_options.point_weight = options.point_weight;
     solver_options.samples_per_node = options.samples_per_node;
-    solver_options.max_iterations = options.max_solver_iterations;
+    solver_options.max_iterations =
+        options.max_solver_iterations > 0 ? options.max_solver_iterations : (options.degree == 2 ? 8 : 40);
     solver_options.tolerance = options.solver_tolerance;
     solver_options.full_depth = options.full_depth;
+    solver_options.degree = options.degree;
     std::vector<pr::LevelReport> levels;
     pr::Solution solution = pr::SolveScreenedPoisson(tree, samples, solver_options, &levels);
     for (const auto& l : levels) {
@@ -288,10 +293,14 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
     }
     // Iso-value: the area-weighted mean of the implicit function at the
     // samples (KH06 sec. 4.3), summed in fixed blocks.
+    // (Degree 2: the solve evaluated f at every sample's leaf already.)
     std::vector<double> at_samples(ns);
     tbb::parallel_for(size_t{0}, ns, [&](size_t s) {
-      at_samples[s] = pr::EvaluateImplicit(tree, solution, samples.positions[s]) * samples.areas[s];
+      const double f =
+          solution.degree == 2 ? solution.at_samples[s] : pr::EvaluateImplicit(tree, solution, samples.positions[s]);
+      at_samples[s] = f * samples.areas[s];
     });
+    std::vector<double>().swap(solution.at_samples);
     double weighted = 0.0, total_area = 0.0;
     for (size_t s = 0; s < ns; ++s) {
       weighted += at_samples[s];

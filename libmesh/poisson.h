@@ -52,8 +52,17 @@ struct PoissonOptions {
   // Islands below this fraction of the trimmed area are removed; [0, 1).
   double island_area_fraction = 0.001;
   // Conjugate-gradient iterations per depth and relative tolerance.
-  int max_solver_iterations = 40;
+  // max_solver_iterations applies to the depths finer than full_depth; 0
+  // = the degree's default: 40 for degree 1, 8 for degree 2 (PoissonRecon's
+  // --iters default; the degree-2 CG converges more slowly, but iterations
+  // past 8 changed no benchmark row: sphere d8 vertex error 1.786e-4 with 8,
+  // 12, 40 or 300 at tolerance 1e-7; kitten, building, fused d8 the same).
+  int max_solver_iterations = 0;
   double solver_tolerance = 1e-4;
+  // B-spline degree of the native engine's basis: 1 (trilinear, at the
+  // grid corners) or 2 (quadratic, centred on the cells; PoissonRecon's
+  // default, as in colmap's PoissonRecon 8). See poisson_solver.h.
+  int degree = 1;
   // 0 = all cores. The native result is the same for any value.
   int num_threads = 0;
   PoissonEngine engine = PoissonEngine::kNative;
@@ -65,6 +74,7 @@ struct PoissonOptions {
 
 struct PoissonReport {
   std::string engine;
+  int degree = 0;  // the native engine's B-spline degree (0 for colmap)
   size_t input_points = 0;
   size_t skipped_normals = 0;  // zero or non-finite normals, left out
   size_t used_points = 0;

@@ -257,8 +257,10 @@ class Extractor {
   // f at a grid point that is a corner of some node of depth `known`. The
   // value is read at the finest depth whose nodes have the point as a
   // corner: there it is the stored total solution (no finer hat is nonzero
-  // at a point that is no finer node's corner), so the value depends only on
-  // the point and every leaf that uses it agrees bit for bit. Cached.
+  // at a point that is no finer node's corner; degree 2: the 8 incident
+  // cells' coefficients there, and no finer function reaches the point
+  // either), so the value depends only on the point and every leaf that
+  // uses it agrees bit for bit. Cached.
   double CornerValue(const Point& p, int known) {
     const uint64_t key = MortonEncode(p[0], p[1], p[2]);
     if (const double* cached = values_.Find(key)) return *cached;
@@ -276,7 +278,12 @@ class Extractor {
         ++e;
         index = finer;
       }
-      v = solution_.values[e][index];
+      if (solution_.degree == 2) {
+        const int shift = depth_ - e;
+        v = Degree2CornerValue(tree_, solution_, e, p[0] >> shift, p[1] >> shift, p[2] >> shift);
+      } else {
+        v = solution_.values[e][index];
+      }
     }
     values_.Insert(key, v);
     return v;
@@ -284,6 +291,37 @@ class Extractor {
   int32_t CornerIndex(const Point& p, int e) const {
     const int shift = depth_ - e;
     return tree_.levels[e].FindCorner(MortonEncode(p[0] >> shift, p[1] >> shift, p[2] >> shift));
+  }
+
+  // Degree 2: f along a finest edge is one quadratic (no finer function
+  // reaches the edge), through f0, the midpoint value and f1; its crossing
+  // of the iso-value in [0, 1] (one, as f0 and f1 lie on either side) instead
+  // of the linear guess. Computed once per edge (the crossing is keyed by
+  // the edge), so both leaves see the same vertex.
+  double QuadraticRoot(const SubEdge& edge, double f0, double f1, double linear) const {
+    const int shift = depth_ - edge.depth;
+    const double fm = Degree2EdgeMidValue(
+        tree_, solution_, edge.depth, edge.lo[0] >> shift, edge.lo[1] >> shift, edge.lo[2] >> shift, edge.axis);
+    // g(s) = f(s) - iso = c + b s + a s^2.
+    const double c = f0 - iso_;
+    const double a = 2.0 * (f1 + f0 - 2.0 * fm);
+    const double b = (f1 - f0) - a;
+    if (std::abs(a) <= 1e-12 * (std::abs(b) + std::abs(c))) return linear;
+    const double disc = b * b - 4.0 * a * c;
+    if (!(disc >= 0.0)) return linear;
+    // The numerically stable pair of roots.
+    const double root = std::sqrt(disc);
+    const double qq = -0.5 * (b + (b >= 0.0 ? root : -root));
+    double best = linear, best_gap = INFINITY;
+    for (const double s : {qq / a, qq != 0.0 ? c / qq : INFINITY}) {
+      if (!(s >= 0.0 && s <= 1.0)) continue;
+      const double gap = std::abs(s - linear);
+      if (gap < best_gap) {
+        best_gap = gap;
+        best = s;
+      }
+    }
+    return best;
   }
 
   // Appends the finest edges of the depth-e edge from the depth-e grid
@@ -321,7 +359,8 @@ class Extractor {
     const uint32_t length = uint32_t{1} << (depth_ - edge.depth);
     hi[edge.axis] += length;
     const double f0 = CornerValue(edge.lo, edge.depth), f1 = CornerValue(hi, edge.depth);
-    const double s = std::clamp((iso_ - f0) / (f1 - f0), 0.0, 1.0);
+    double s = std::clamp((iso_ - f0) / (f1 - f0), 0.0, 1.0);
+    if (solution_.degree == 2) s = QuadraticRoot(edge, f0, f1, s);
     Vec3d p(edge.lo[0], edge.lo[1], edge.lo[2]);
     p[edge.axis] += s * length;
     positions_->push_back(p / static_cast<double>(size_));
@@ -461,7 +500,7 @@ class Extractor {
     const int shift = depth_ - d;
     leaf_size_ = uint32_t{1} << shift;
     for (int a = 0; a < 3; ++a) leaf_lo_[a] = static_cast<uint32_t>(c[a] << shift);
-    // Shortcut: on the leaf's faces the function is bilinear in the leaf's
+    // Shortcut (degree 1): on the leaf's faces the function is bilinear in the leaf's
     // corner values (finer nodes across a face add no hat on it), and every
     // finer value on them is an average of coarser ones, so corners of one
     // sign with a margin far above the rounding of those averages mean no
@@ -476,9 +515,19 @@ class Extractor {
       min_gap = std::min(min_gap, std::abs(value - iso_));
       max_abs = std::max(max_abs, std::abs(value));
     }
-    if (!(any_inside && any_outside) && min_gap > 1e-9 * max_abs) return;
+    const bool one_sign = !(any_inside && any_outside) && min_gap > 1e-9 * max_abs;
+    if (one_sign && solution_.degree == 1) return;
 
     FillBlock(d, node, c);
+    // Degree 2: f on the leaf's faces is quadratic, so the finer values
+    // across a face or edge (where a neighbour has children) need not share
+    // the corners' sign; the shortcut holds only where no neighbour is
+    // subdivided (then the leaf's 8 corners are all its boundary's values).
+    if (one_sign) {
+      bool finer_neighbour = false;
+      for (int i = 0; i < 27 && !finer_neighbour; ++i) finer_neighbour = i != 13 && Internal(d, block_[i]);
+      if (!finer_neighbour) return;
+    }
     segments_.clear();
     for (int f = 0; f < 6; ++f) {
       const int axis = f / 2, side = f & 1;

@@ -12,8 +12,13 @@
 // it; their sides are cut into *finest edges* (split wherever any cell
 // around the edge is subdivided). Every vertex of this subdivision is a
 // corner of some node, and its value is read at the finest depth whose
-// nodes have it as a corner, where it is the stored solution exactly: both
-// leaves sharing a finest face see the same corners, values and signs.
+// nodes have it as a corner, where it is the stored solution exactly (degree
+// 2: 1/8 of the 8 incident cells' coefficients there, summed in a fixed
+// order; no finer function reaches such a point): both leaves sharing a
+// finest face see the same corners, values and signs. Degree 2 places the
+// vertex on a finest edge at the crossing of the quadratic through the
+// end values and the midpoint value (f along such an edge is one quadratic
+// except near a finer neighbour's functions), once per edge.
 // Each finest face contributes oriented segments between the crossings of
 // its finest edges (several crossings are paired by the sign of the face's
 // bilinear centre value, computed in sorted order, so both sides pair

@@ -1,8 +1,9 @@
 // The finite-element system of screened Poisson reconstruction and its
 // cascadic solve (internal to poisson.cc and its tests).
 //
-// Basis. Degree-1 (trilinear "hat") B-splines centred at the grid corners of
-// every depth d: phi_{d,k}(q) = prod_a max(0, 1 - |q_a 2^d - k_a|). They are
+// Basis (SolverOptions::degree 1). Trilinear "hat" B-splines centred at
+// the grid corners of every depth d:
+// phi_{d,k}(q) = prod_a max(0, 1 - |q_a 2^d - k_a|). They are
 // interpolating and refinable (a depth-d hat is exactly a sum of depth-(d+1)
 // hats with weights prod_a {1/2, 1, 1/2}), which is what makes the
 // prolongation of coarse solutions and the restriction of fine constraints
@@ -13,6 +14,33 @@
 // trilinear in the values at the leaf's corners, and it vanishes on the
 // boundary of the unit cube (no corner there is interior: Dirichlet
 // boundary, as PoissonRecon's --dirichlet).
+//
+// Basis (degree 2). Quadratic B-splines centred on the nodes (cells) of
+// every depth d: B_{d,n}(q) = prod_a b(q_a 2^d - n_a - 1/2), with b the
+// centred quadratic B-spline (support [-3/2, 3/2]: the 3 x 3 x 3 cells
+// around the node). They are refinable with the per-axis mask
+// (1, 3, 3, 1) / 4 onto the depth-(d+1) functions 2 n - 1 .. 2 n + 2, so
+// coarse solutions prolong and fine constraints restrict exactly, as for
+// degree 1. Every node of depth d off the grid's boundary carries a
+// function (Dirichlet: a boundary node's support would leave the cube), as
+// in PoissonRecon; its support may reach 1 cell past the nodes of its
+// depth, into coarser leaves, so inside a leaf of depth d f is given by the
+// 27 depth-d coefficients around it plus the depth-(d+1) functions of its
+// finer neighbours (the tree is graded: nothing finer reaches it). An
+// earlier version kept only the nodes whose 26 neighbours are nodes: one
+// function across the refined band instead of three, too few to follow the
+// indicator's step (the solution rang around the surface). The coarser
+// expansion is also needed at the depth-d cells next to the band that are
+// not nodes (the children of the depth-(d-1) leaves next to an internal
+// node: *ghosts*, numbered after the nodes), both for the coupling of the
+// cascadic solve and for the constraints restricted from the functions
+// beyond the band. Solution::values[d] holds, per node and ghost, the
+// coefficient of the depth-d expansion of the total function of all depths
+// <= d. Stiffness, mass and divergence are separable products of 1D
+// integrals (5-entry tables), applied matrix-free per sibling group
+// through a table of the 27 depth-(d-1) nodes around the group's parent
+// (the 6 x 6 x 6 depth-d positions within 2 of the group; 27 bytes per
+// node, for the depth being solved only).
 //
 // Energy (Kazhdan & Hoppe, "Screened Poisson Surface Reconstruction", ToG
 // 2013, eq. 4):
@@ -61,6 +89,7 @@ struct SolverOptions {
   int coarse_iterations = 200;  // iterations at depths <= full_depth
   int full_depth = 5;
   double tolerance = 1e-4;  // stop when |r| <= tolerance * |b| at that depth
+  int degree = 1;           // B-spline degree, 1 or 2 (see the top of this file)
 };
 
 struct LevelReport {
@@ -73,10 +102,23 @@ struct LevelReport {
   double final_residual = 0.0;
 };
 
-// values[d][c]: the total implicit function (all depths <= d) at corner c of
-// level d, for every corner of the level's nodes.
+// Degree 1: values[d][c] is the total implicit function (all depths <= d)
+// at corner c of level d, for every corner of the level's nodes. Degree 2:
+// values[d][n] is the coefficient of node n of level d in the depth-d
+// expansion of the total function of all depths <= d, followed by the
+// ghosts' (see ghost_of).
 struct Solution {
+  int degree = 1;
   std::vector<std::vector<double>> values;
+  // Degree 2: f at every sample (Samples order), evaluated in the solve at
+  // the sample's leaf, where the neighbour tables are at hand; empty for
+  // degree 1.
+  std::vector<double> at_samples;
+  // Degree 2: ghost_of[d][leaf] numbers the depth-(d-1) leaves next to an
+  // internal node, whose 8 children (ghosts: no function of their own) carry
+  // the coarser expansion's coefficients at values[d][nodes + 8 ghost +
+  // child].
+  std::vector<std::vector<int32_t>> ghost_of;
 };
 
 Solution SolveScreenedPoisson(const Octree& tree,
@@ -88,10 +130,25 @@ Solution SolveScreenedPoisson(const Octree& tree,
 // at the point p.
 double CornerWeight(const Vec3d& p, const std::array<uint32_t, 3>& cell, int depth, int corner);
 
-// f(p) for p in the unit cube.
+// f(p) for p in the unit cube (either degree).
 double EvaluateImplicit(const Octree& tree, const Solution& solution, const Vec3d& p);
-// f at the integer point (x, y, z) of the depth `grid_depth` grid.
+// Degree 1: f at the integer point (x, y, z) of the depth `grid_depth` grid.
 double EvaluateImplicitGrid(
     const Octree& tree, const Solution& solution, uint32_t x, uint32_t y, uint32_t z, int grid_depth);
+
+// Degree 2: the depth-`depth` coefficient (of the total function's depth-
+// `depth` expansion) of the cell (x, y, z) of that depth: a node's or a
+// ghost's; 0 outside the grid (and, asserted not to happen for the cells
+// next to a node, at a cell that is neither).
+double Degree2Coefficient(const Octree& tree, const Solution& solution, int depth, int64_t x, int64_t y, int64_t z);
+// Degree 2: f at the point (x, y, z) of the depth-`depth` grid, where
+// `depth` is the finest depth having the point as a node corner (so no
+// finer function is non-zero there): 1/8 of the 8 incident cells'
+// coefficients, summed in a fixed order (the same bits for every caller).
+double Degree2CornerValue(const Octree& tree, const Solution& solution, int depth, int64_t x, int64_t y, int64_t z);
+// Degree 2: f at the midpoint of the depth-`depth` grid edge from (x, y, z)
+// along `axis`, an edge no finer node touches (f on it is one quadratic).
+double Degree2EdgeMidValue(
+    const Octree& tree, const Solution& solution, int depth, int64_t x, int64_t y, int64_t z, int axis);
 
 }  // namespace meshloc::mesh::poisson

@@ -44,8 +44,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1.0, 1e9));
   app.add_option("--scale", options.scale, "bounding cube side / bounding box side")->check(CLI::Range(1.0, 100.0));
   app.add_option("--color", options.color, "colour pull factor (0 = no colours)")->check(CLI::NonNegativeNumber);
-  app.add_option("--solver_iterations", options.max_solver_iterations, "conjugate-gradient iterations per depth")
-      ->check(CLI::Range(1, 100000));
+  app.add_option("--solver_iterations",
+                 options.max_solver_iterations,
+                 "conjugate-gradient iterations per depth (0 = the degree's default: 40 for degree 1, 8 for degree 2)")
+      ->check(CLI::Range(0, 100000));
+  app.add_option("--degree", options.degree, "B-spline degree of the native engine: 1 (trilinear) or 2 (quadratic)")
+      ->check(CLI::Range(1, 2));
   app.add_option("--threads", options.num_threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
   app.add_option("--colmap", options.colmap_path, "colmap executable for --engine colmap");
   app.add_option("--estimate_normals",

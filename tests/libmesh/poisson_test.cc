@@ -19,6 +19,7 @@
 #include "libmesh/ply_io.h"
 #include "libmesh/poisson_extract.h"
 #include "libmesh/poisson_octree.h"
+#include "libmesh/poisson_solver.h"
 #include "tests/libmesh/poisson_test_shapes.h"
 #include "tests/support/test_support.h"
 
@@ -50,9 +51,19 @@ double SignedVolume(const Mesh& mesh) {
   return v;
 }
 
-TEST(PoissonTest, SphereIsAccurateWatertightAndManifold) {
+// The tests that hold for either basis run for both B-spline degrees
+// (PoissonOptions::degree 1 and 2); the bounds are the degree-1 ones, and
+// the measured values quoted are degree 1's unless stated.
+class PoissonDegreeTest : public ::testing::TestWithParam<int> {};
+
+INSTANTIATE_TEST_SUITE_P(Degrees, PoissonDegreeTest, ::testing::Values(1, 2), [](const auto& info) {
+  return "Degree" + std::to_string(info.param);
+});
+
+TEST_P(PoissonDegreeTest, SphereIsAccurateWatertightAndManifold) {
   const PointCloud cloud = SampleSphere(20000, 0.002, 1);
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 7;
   PoissonReport report;
   const Mesh mesh = ReconstructPoisson(cloud, options, &report);
@@ -72,9 +83,10 @@ TEST(PoissonTest, SphereIsAccurateWatertightAndManifold) {
   EXPECT_NEAR(SignedVolume(mesh), 4.0 / 3.0 * kPi, 0.05);
 }
 
-TEST(PoissonTest, TorusIsAccurateWatertightAndManifold) {
+TEST_P(PoissonDegreeTest, TorusIsAccurateWatertightAndManifold) {
   const PointCloud cloud = SampleTorus(30000, 1.0, 0.35, 0.002, 2);
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 7;
   PoissonReport report;
   const Mesh mesh = ReconstructPoisson(cloud, options, &report);
@@ -87,9 +99,10 @@ TEST(PoissonTest, TorusIsAccurateWatertightAndManifold) {
   ExpectWatertightManifold(mesh);
 }
 
-TEST(PoissonTest, BoxIsAccurateWatertightAndManifold) {
+TEST_P(PoissonDegreeTest, BoxIsAccurateWatertightAndManifold) {
   const PointCloud cloud = SampleBox(30000, 0.002, 3);
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 7;
   PoissonReport report;
   const Mesh mesh = ReconstructPoisson(cloud, options, &report);
@@ -167,9 +180,10 @@ double MeanSampleToMeshDistance(const PointCloud& cloud, const Mesh& mesh, size_
 // point_weight 4 (PoissonRecon's default) the iso-surface passes within a
 // small fraction of a cell of the samples. A regression in the screening's
 // normalization (its area or depth scaling) moves these distances.
-TEST(PoissonTest, ScreeningPullsTheSurfaceOntoTheSamples) {
+TEST_P(PoissonDegreeTest, ScreeningPullsTheSurfaceOntoTheSamples) {
   const PointCloud cloud = SampleSphere(20000, 0.0, 13);
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 6;
   // Cells of h = 2.2 / 64 = 0.034 at depth 6.
   const double h = 2.2 / 64;
@@ -187,9 +201,13 @@ TEST(PoissonTest, ScreeningPullsTheSurfaceOntoTheSamples) {
   // screening is much weaker than now (e.g. without its 2^d depth scaling,
   // point_weight 4 at depth 6 acts like 4 / 64 and lands near the
   // unscreened distance) or does not grow with point_weight.
-  EXPECT_LT(weak, 0.9 * unscreened);
+  // Degree 2 is closer to the samples unscreened (0.0207 h), so the
+  // screening has less to pull: measured 0.97 x and 0.90 x unscreened at
+  // point_weight 1 and 4, 0.0187 h.
+  const bool quadratic = GetParam() == 2;
+  EXPECT_LT(weak, (quadratic ? 0.99 : 0.9) * unscreened);
   EXPECT_LT(strong, 0.97 * weak);
-  EXPECT_LT(strong, 0.8 * unscreened);
+  EXPECT_LT(strong, (quadratic ? 0.95 : 0.8) * unscreened);
   EXPECT_LT(strong, 0.025 * h);
 }
 
@@ -201,11 +219,12 @@ TEST(PoissonTest, ScreeningPullsTheSurfaceOntoTheSamples) {
 // a screening target of 0 instead put kitten's iso-value at -0.06 (see
 // docs/POISSON.md). SphereIsAccurateWatertightAndManifold bounds only the
 // mean |error| (0.2 h) and the volume (±0.05, a bias of ~0.23 h).
-TEST(PoissonTest, NoisySphereHasNoRadialBiasAtAnyScreening) {
+TEST_P(PoissonDegreeTest, NoisySphereHasNoRadialBiasAtAnyScreening) {
   const PointCloud cloud = SampleSphere(20000, 0.002, 5);
   // Cells of h = 2.2 / 128 = 0.0172 at depth 7; noise sigma = 0.12 h.
   const double h = 2.2 / 128;
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 7;
   for (const double point_weight : {0.0, 1.0, 4.0}) {
     SCOPED_TRACE("point_weight " + std::to_string(point_weight));
@@ -232,7 +251,7 @@ TEST(PoissonTest, NoisySphereHasNoRadialBiasAtAnyScreening) {
 // Dense samples on a cap of the sphere and sparse ones elsewhere: the tree
 // refines only under the cap, and the surface is extracted at each leaf's
 // depth, so the sparse part is not tessellated at the cap's resolution.
-TEST(PoissonTest, UnevenSamplingRefinesOnlyWhereTheSamplesAre) {
+TEST_P(PoissonDegreeTest, UnevenSamplingRefinesOnlyWhereTheSamplesAre) {
   PointCloud dense = SampleSphere(400000, 0.0005, 12), cloud;
   for (size_t i = 0; i < dense.NumPoints(); ++i) {
     // All of the cap x > 0.6 (about 40 000 points), 1 in 100 elsewhere.
@@ -242,6 +261,7 @@ TEST(PoissonTest, UnevenSamplingRefinesOnlyWhereTheSamplesAre) {
     }
   }
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 8;
   PoissonReport report;
   const Mesh mesh = ReconstructPoisson(cloud, options, &report);
@@ -383,9 +403,10 @@ PointCloud SampleHemisphere(size_t n, uint32_t seed) {
   return out;
 }
 
-TEST(PoissonTest, TrimmingRemovesTheSurfaceAwayFromTheSamples) {
+TEST_P(PoissonDegreeTest, TrimmingRemovesTheSurfaceAwayFromTheSamples) {
   const PointCloud cloud = SampleHemisphere(20000, 4);
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 7;
   PoissonReport untrimmed_report;
   const Mesh untrimmed = ReconstructPoisson(cloud, options, &untrimmed_report);
@@ -426,10 +447,11 @@ TEST(PoissonTest, TrimmingRemovesTheSurfaceAwayFromTheSamples) {
   EXPECT_LT(upper_error / upper, 0.01);
 }
 
-TEST(PoissonTest, ColorsComeThrough) {
+TEST_P(PoissonDegreeTest, ColorsComeThrough) {
   PointCloud cloud = SampleSphere(20000, 0.0, 5);
   for (const Vec3f& p : cloud.positions) cloud.colors.push_back(p.x() > 0 ? Rgb8{230, 20, 10} : Rgb8{10, 20, 230});
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 6;
   const Mesh mesh = ReconstructPoisson(cloud, options, nullptr);
   ASSERT_TRUE(mesh.HasColors());
@@ -449,9 +471,10 @@ TEST(PoissonTest, ColorsComeThrough) {
   EXPECT_FALSE(ReconstructPoisson(cloud, options, nullptr).HasColors());
 }
 
-TEST(PoissonTest, SameResultForAnyThreadCount) {
+TEST_P(PoissonDegreeTest, SameResultForAnyThreadCount) {
   const PointCloud cloud = SampleTorus(20000, 1.0, 0.35, 0.003, 6);
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 7;
   options.num_threads = 1;
   const Mesh one = ReconstructPoisson(cloud, options, nullptr);
@@ -464,12 +487,13 @@ TEST(PoissonTest, SameResultForAnyThreadCount) {
   EXPECT_TRUE(*one.FindVertexScalar("density") == *two.FindVertexScalar("density"));
 }
 
-TEST(PoissonTest, ZeroAndNonFiniteNormalsAreSkippedAndCounted) {
+TEST_P(PoissonDegreeTest, ZeroAndNonFiniteNormalsAreSkippedAndCounted) {
   PointCloud cloud = SampleSphere(5000, 0.0, 7);
   cloud.normals[3] = Vec3f::Zero();
   cloud.normals[10] = Vec3f(NAN, 0, 0);
   cloud.normals[11] = Vec3f(0, INFINITY, 0);
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 6;
   PoissonReport report;
   const Mesh mesh = ReconstructPoisson(cloud, options, &report);
@@ -478,7 +502,7 @@ TEST(PoissonTest, ZeroAndNonFiniteNormalsAreSkippedAndCounted) {
   ExpectWatertightManifold(mesh);
 }
 
-TEST(PoissonTest, DuplicatePointsAreKept) {
+TEST_P(PoissonDegreeTest, DuplicatePointsAreKept) {
   PointCloud cloud = SampleSphere(5000, 0.0, 8);
   const size_t n = cloud.NumPoints();
   for (size_t i = 0; i < n; ++i) {
@@ -486,6 +510,7 @@ TEST(PoissonTest, DuplicatePointsAreKept) {
     cloud.normals.push_back(cloud.normals[i]);
   }
   PoissonOptions options;
+  options.degree = GetParam();
   options.depth = 6;
   PoissonReport report;
   const Mesh mesh = ReconstructPoisson(cloud, options, &report);
@@ -529,7 +554,140 @@ TEST(PoissonTest, OptionsCheckNamesTheField) {
   options = PoissonOptions{};
   options.trim = -1;
   EXPECT_THAT(ErrorOf([&] { options.Check(); }), HasSubstr("trim"));
+  options = PoissonOptions{};
+  options.degree = 3;
+  EXPECT_THAT(ErrorOf([&] { options.Check(); }), HasSubstr("degree"));
   EXPECT_THAT(ErrorOf([] { PoissonEngineFromString("magic"); }), HasSubstr("magic"));
+}
+
+// Degree 2 lowers the discretization floor: on a noise-free sphere the
+// degree-1 (trilinear) surface deviates by where it crosses each cell, the
+// quadratic one far less (the 300 k sphere at depth 8: 1.02e-4 vs 5.4e-5,
+// colmap's degree-2 PoissonRecon 5.1e-5, docs/POISSON.md).
+TEST(PoissonTest, QuadraticBasisLowersTheNoiseFreeError) {
+  const PointCloud cloud = SampleSphere(100000, 0.0, 21);
+  PoissonOptions options;
+  options.depth = 7;
+  // Cells of h = 2.2 / 128 = 0.0172 at depth 7.
+  const double h = 2.2 / 128;
+  const ErrorStats linear = VertexErrors(ReconstructPoisson(cloud, options, nullptr), SphereDistance);
+  options.degree = 2;
+  const Mesh mesh = ReconstructPoisson(cloud, options, nullptr);
+  const ErrorStats quadratic = VertexErrors(mesh, SphereDistance);
+  ExpectWatertightManifold(mesh);
+  // Measured mean errors: degree 1 0.0109 h, degree 2 0.0067 h; the
+  // bound between them fails if degree 2 loses its edge (a first version
+  // whose functions stopped one cell inside the refined band rang around
+  // the surface: 0.036 h on a similar sphere).
+  EXPECT_LT(quadratic.mean, 0.0085 * h);
+  EXPECT_GT(linear.mean, 0.0085 * h);
+  EXPECT_LT(quadratic.mean, 0.75 * linear.mean);
+}
+
+// The degree-2 solve evaluates f at every sample at its leaf (the 27
+// coefficients there, ghosts included, plus the finer neighbours'
+// functions reaching into the leaf); EvaluateImplicit computes the same sum
+// independently (lookups instead of the solver's tables, the finer own
+// coefficients as stored minus prolonged). On a tree whose leaves range
+// over depths 3 to 7 both agree, and the extractor's corner values (1/8 of
+// the 8 incident cells at the finest depth having the corner) agree with
+// the evaluator at the corners.
+TEST(PoissonTest, QuadraticEvaluationsAgree) {
+  namespace pr = poisson;
+  std::mt19937 rng(17);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const pr::Vec3d centre(0.5, 0.5, 0.5);
+  pr::Samples samples;
+  for (int i = 0; i < 6000; ++i) {
+    pr::Vec3d d(gauss(rng), gauss(rng), gauss(rng));
+    d.normalize();
+    samples.positions.push_back(centre + 0.3 * d);
+    samples.normals.push_back(d);
+    samples.depths.push_back(d.x() > 0.5 ? 7 : (d.x() > 0.0 ? 5 : 3));
+    samples.areas.push_back(1.0 / 6000.0);
+  }
+  const pr::Octree tree = pr::BuildOctree(samples.positions, samples.depths, 7, 2);
+  pr::SolverOptions options;
+  options.degree = 2;
+  options.full_depth = 2;
+  std::vector<pr::LevelReport> reports;
+  const pr::Solution solution = pr::SolveScreenedPoisson(tree, samples, options, &reports);
+  ASSERT_EQ(solution.at_samples.size(), samples.positions.size());
+  double max_diff = 0.0, max_value = 0.0;
+  for (size_t s = 0; s < samples.positions.size(); ++s) {
+    max_diff = std::max(max_diff,
+                        std::abs(solution.at_samples[s] - pr::EvaluateImplicit(tree, solution, samples.positions[s])));
+    max_value = std::max(max_value, std::abs(solution.at_samples[s]));
+  }
+  EXPECT_GT(max_value, 0.1);  // f is the indicator, about -1 inside
+  EXPECT_LT(max_diff, 1e-12);
+  // Corners of the depth-5 leaves: the point at the finest depth having it
+  // as a corner.
+  size_t corners = 0;
+  double corner_diff = 0.0;
+  for (int d = 3; d <= 7; ++d) {
+    const auto& level = tree.levels[d];
+    for (size_t n = 0; n < level.keys.size(); n += 7) {
+      uint32_t c[3];
+      pr::MortonDecode(level.keys[n], &c[0], &c[1], &c[2]);
+      int e = d;
+      while (e < 7 && tree.levels[e + 1].FindCorner(pr::MortonEncode(2 * c[0], 2 * c[1], 2 * c[2])) >= 0) {
+        ++e;
+        for (auto& v : c) v *= 2;
+      }
+      const pr::Vec3d p = pr::Vec3d(c[0], c[1], c[2]) / std::ldexp(1.0, e);
+      const double f = pr::Degree2CornerValue(tree, solution, e, c[0], c[1], c[2]);
+      // The evaluator descends to the leaf at p's floor, which may be any
+      // cell having p as a corner; f is continuous, so they agree.
+      corner_diff = std::max(corner_diff, std::abs(f - pr::EvaluateImplicit(tree, solution, p)));
+      ++corners;
+    }
+  }
+  EXPECT_GT(corners, 1000u);
+  EXPECT_LT(corner_diff, 1e-12);
+}
+
+// The extractor on degree-2 values: the solve on a tree whose leaves range
+// over depths 3 to 7, then noise of about half a finest cell on every
+// stored coefficient (nodes and ghosts): the corner values are read per
+// corner (1/8 of the incident cells at the finest depth having it), so the
+// mesh is closed and manifold whatever the values, across every depth
+// change.
+TEST(PoissonTest, QuadraticExtractionIsClosedAcrossDepthsForAnyValues) {
+  namespace pr = poisson;
+  std::mt19937 rng(23);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const pr::Vec3d centre(0.5, 0.5, 0.5);
+  pr::Samples samples;
+  for (int i = 0; i < 4000; ++i) {
+    pr::Vec3d d(gauss(rng), gauss(rng), gauss(rng));
+    d.normalize();
+    samples.positions.push_back(centre + 0.3 * d);
+    samples.normals.push_back(d);
+    samples.depths.push_back(d.x() > 0.5 ? 7 : (d.x() > 0.0 ? 5 : 3));
+    samples.areas.push_back(1.0 / 4000.0);
+  }
+  const pr::Octree tree = pr::BuildOctree(samples.positions, samples.depths, 7, 2);
+  pr::SolverOptions options;
+  options.degree = 2;
+  options.full_depth = 2;
+  std::vector<pr::LevelReport> reports;
+  pr::Solution solution = pr::SolveScreenedPoisson(tree, samples, options, &reports);
+  double iso = 0.0;
+  for (double f : solution.at_samples) iso += f;
+  iso /= static_cast<double>(solution.at_samples.size());
+  // f changes by about 1 over a cell or two: noise of 0.3 flips signs.
+  std::uniform_real_distribution<double> noise(-0.3, 0.3);
+  for (auto& values : solution.values) {
+    for (double& v : values) v += noise(rng);
+  }
+  std::vector<pr::Vec3d> positions;
+  Mesh mesh;
+  pr::ExtractReport report;
+  pr::ExtractIsoSurface(tree, solution, samples.positions, iso, &positions, &mesh.faces, &report);
+  for (const pr::Vec3d& p : positions) mesh.positions.push_back(p.cast<float>());
+  ASSERT_GT(mesh.NumFaces(), 5000u);
+  ExpectWatertightManifold(mesh);
 }
 
 }  // namespace
