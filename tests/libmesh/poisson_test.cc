@@ -584,6 +584,38 @@ TEST(PoissonTest, QuadraticBasisLowersTheNoiseFreeError) {
   EXPECT_LT(quadratic.mean, 0.75 * linear.mean);
 }
 
+// n samples on a sphere of radius 0.3 in the unit cube, splatted at depth 7
+// on the cap x > 0.5, 5 on the rest of x > 0 and 3 elsewhere, and the
+// degree-2 solve on their tree (leaves of depths 3 to 7).
+struct UnevenQuadraticSolve {
+  poisson::Samples samples;
+  poisson::Octree tree;
+  poisson::Solution solution;
+};
+UnevenQuadraticSolve SolveUnevenSphere(int n, uint32_t seed) {
+  namespace pr = poisson;
+  UnevenQuadraticSolve out;
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const pr::Vec3d centre(0.5, 0.5, 0.5);
+  pr::Samples& samples = out.samples;
+  for (int i = 0; i < n; ++i) {
+    pr::Vec3d d(gauss(rng), gauss(rng), gauss(rng));
+    d.normalize();
+    samples.positions.push_back(centre + 0.3 * d);
+    samples.normals.push_back(d);
+    samples.depths.push_back(d.x() > 0.5 ? 7 : (d.x() > 0.0 ? 5 : 3));
+    samples.areas.push_back(1.0 / n);
+  }
+  out.tree = pr::BuildOctree(samples.positions, samples.depths, 7, 2);
+  pr::SolverOptions options;
+  options.degree = 2;
+  options.full_depth = 2;
+  std::vector<pr::LevelReport> reports;
+  out.solution = pr::SolveScreenedPoisson(out.tree, samples, options, &reports);
+  return out;
+}
+
 // The degree-2 solve evaluates f at every sample at its leaf (the 27
 // coefficients there, ghosts included, plus the finer neighbours'
 // functions reaching into the leaf); EvaluateImplicit computes the same sum
@@ -594,24 +626,10 @@ TEST(PoissonTest, QuadraticBasisLowersTheNoiseFreeError) {
 // the evaluator at the corners.
 TEST(PoissonTest, QuadraticEvaluationsAgree) {
   namespace pr = poisson;
-  std::mt19937 rng(17);
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  const pr::Vec3d centre(0.5, 0.5, 0.5);
-  pr::Samples samples;
-  for (int i = 0; i < 6000; ++i) {
-    pr::Vec3d d(gauss(rng), gauss(rng), gauss(rng));
-    d.normalize();
-    samples.positions.push_back(centre + 0.3 * d);
-    samples.normals.push_back(d);
-    samples.depths.push_back(d.x() > 0.5 ? 7 : (d.x() > 0.0 ? 5 : 3));
-    samples.areas.push_back(1.0 / 6000.0);
-  }
-  const pr::Octree tree = pr::BuildOctree(samples.positions, samples.depths, 7, 2);
-  pr::SolverOptions options;
-  options.degree = 2;
-  options.full_depth = 2;
-  std::vector<pr::LevelReport> reports;
-  const pr::Solution solution = pr::SolveScreenedPoisson(tree, samples, options, &reports);
+  const UnevenQuadraticSolve solve = SolveUnevenSphere(6000, 17);
+  const pr::Samples& samples = solve.samples;
+  const pr::Octree& tree = solve.tree;
+  const pr::Solution& solution = solve.solution;
   ASSERT_EQ(solution.at_samples.size(), samples.positions.size());
   double max_diff = 0.0, max_value = 0.0;
   for (size_t s = 0; s < samples.positions.size(); ++s) {
@@ -655,28 +673,15 @@ TEST(PoissonTest, QuadraticEvaluationsAgree) {
 // change.
 TEST(PoissonTest, QuadraticExtractionIsClosedAcrossDepthsForAnyValues) {
   namespace pr = poisson;
-  std::mt19937 rng(23);
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  const pr::Vec3d centre(0.5, 0.5, 0.5);
-  pr::Samples samples;
-  for (int i = 0; i < 4000; ++i) {
-    pr::Vec3d d(gauss(rng), gauss(rng), gauss(rng));
-    d.normalize();
-    samples.positions.push_back(centre + 0.3 * d);
-    samples.normals.push_back(d);
-    samples.depths.push_back(d.x() > 0.5 ? 7 : (d.x() > 0.0 ? 5 : 3));
-    samples.areas.push_back(1.0 / 4000.0);
-  }
-  const pr::Octree tree = pr::BuildOctree(samples.positions, samples.depths, 7, 2);
-  pr::SolverOptions options;
-  options.degree = 2;
-  options.full_depth = 2;
-  std::vector<pr::LevelReport> reports;
-  pr::Solution solution = pr::SolveScreenedPoisson(tree, samples, options, &reports);
+  UnevenQuadraticSolve solve = SolveUnevenSphere(4000, 23);
+  const pr::Samples& samples = solve.samples;
+  const pr::Octree& tree = solve.tree;
+  pr::Solution& solution = solve.solution;
   double iso = 0.0;
   for (double f : solution.at_samples) iso += f;
   iso /= static_cast<double>(solution.at_samples.size());
   // f changes by about 1 over a cell or two: noise of 0.3 flips signs.
+  std::mt19937 rng(29);
   std::uniform_real_distribution<double> noise(-0.3, 0.3);
   for (auto& values : solution.values) {
     for (double& v : values) v += noise(rng);
