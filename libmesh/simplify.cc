@@ -379,7 +379,7 @@ struct Scratch {
   std::vector<uint32_t> mark;
   uint32_t stamp = 0;
   std::vector<uint32_t> neighbors;
-  EntryQueue heap;  // reused across regions: its buckets keep their capacity
+  EntryQueue queue;  // reused across regions: its buckets keep their capacity
 
   uint32_t Next(size_t num_vertices) {
     if (mark.size() < num_vertices || stamp >= kNone - 4) {
@@ -1272,15 +1272,15 @@ class Engine {
     CellResult result;
     if (budget <= 0) return result;
     Scratch& scratch = scratch_.local();
-    EntryQueue& heap = scratch.heap;  // the candidate collapses
+    EntryQueue& queue = scratch.queue;  // the candidate collapses
     Entry overshoot{0, 0, 0, 0};
     bool has_overshoot = false;
     int64_t collapses_in_round = 1;
     while (result.faces_removed < budget && collapses_in_round > 0) {
-      // (Re)fill: every collapsible edge once. A refill after the heap ran dry
+      // (Re)fill: every collapsible edge once. A refill after the queue ran dry
       // retries edges rejected earlier whose neighbourhood has changed since.
       collapses_in_round = 0;
-      heap.clear();
+      queue.clear();
       for (uint32_t v : vertices) {
         if (!Collapsible(v, region)) continue;
         Neighbors(v, &scratch);
@@ -1292,11 +1292,11 @@ class Engine {
             star_v = VertexStar(v);
             have_star = true;
           }
-          heap.Push(MakeEntry(v, w, star_v));
+          queue.Push(MakeEntry(v, w, star_v));
         }
       }
-      while (!heap.empty() && result.faces_removed < budget) {
-        Entry e = heap.Pop();
+      while (!queue.empty() && result.faces_removed < budget) {
+        Entry e = queue.Pop();
         if (e.stamp != Stamp(e.a(), e.b)) continue;
         if (!Collapsible(e.a(), region) || !Collapsible(e.b, region)) continue;
         const Candidate c = Evaluate(e.a(), e.b);
@@ -1304,8 +1304,8 @@ class Engine {
           // Stale memoryless cost: handle it now if it still comes first,
           // else queue it with the new cost.
           e = MakeEntry(e.a(), e.b, c);
-          if (!heap.empty() && EntryGreater()(e, heap.Top())) {
-            heap.Push(e);
+          if (!queue.empty() && EntryGreater()(e, queue.Top())) {
+            queue.Push(e);
             continue;
           }
         }
@@ -1340,7 +1340,7 @@ class Engine {
         }
         const StarSums star_a = VertexStar(e.a());
         for (uint32_t w : scratch.neighbors) {
-          if (Collapsible(w, region)) heap.Push(MakeEntry(e.a(), w, star_a));
+          if (Collapsible(w, region)) queue.Push(MakeEntry(e.a(), w, star_a));
         }
       }
       if (result.faces_removed < budget && has_overshoot && overshoot.stamp == Stamp(overshoot.a(), overshoot.b)) {
