@@ -10,6 +10,14 @@
 namespace meshloc::mesh::poisson {
 namespace {
 
+// The three quadratic B-splines that are non-zero in a unit cell, at t in
+// [0, 1]: local index a is the function centred a - 1 cells from the cell.
+inline void QuadraticWeights(double t, double w[3]) {
+  w[0] = 0.5 * (1.0 - t) * (1.0 - t);
+  w[1] = 0.75 - (t - 0.5) * (t - 0.5);
+  w[2] = 0.5 * t * t;
+}
+
 // Dot products and norms sum fixed blocks in parallel and the block sums in
 // order, so the result does not depend on the thread count.
 constexpr size_t kBlock = 8192;
@@ -212,10 +220,7 @@ double EvaluateImplicit(const Octree& tree, const Solution& solution, const Vec3
     const double resolution = static_cast<double>(uint64_t{1} << d);
     double w[3][3];
     for (int a = 0; a < 3; ++a) {
-      const double t = std::clamp(p[a] * resolution - cell[a], 0.0, 1.0);
-      w[a][0] = 0.5 * (1.0 - t) * (1.0 - t);
-      w[a][1] = 0.75 - (t - 0.5) * (t - 0.5);
-      w[a][2] = 0.5 * t * t;
+      QuadraticWeights(std::clamp(p[a] * resolution - cell[a], 0.0, 1.0), w[a]);
     }
     double f = 0.0;
     for (int i = 0; i < 27; ++i) {
@@ -230,10 +235,7 @@ double EvaluateImplicit(const Octree& tree, const Solution& solution, const Vec3
     const int e = d + 1;
     const auto fine_cell = CellOf(p, e);
     for (int a = 0; a < 3; ++a) {
-      const double t = std::clamp(p[a] * (2.0 * resolution) - fine_cell[a], 0.0, 1.0);
-      w[a][0] = 0.5 * (1.0 - t) * (1.0 - t);
-      w[a][1] = 0.75 - (t - 0.5) * (t - 0.5);
-      w[a][2] = 0.5 * t * t;
+      QuadraticWeights(std::clamp(p[a] * (2.0 * resolution) - fine_cell[a], 0.0, 1.0), w[a]);
     }
     const int64_t size = int64_t{1} << e;
     for (int i = 0; i < 27; ++i) {
@@ -307,10 +309,9 @@ Solution SolveDegree1(const Octree& tree,
       for (int a = 0; a < 3; ++a) {
         const double q = samples.positions[s][a] * resolution;
         nearest[a] = std::llround(q);
-        const double t = q - static_cast<double>(nearest[a]);  // in [-1/2, 1/2]
-        w[a][0] = 0.5 * (0.5 - t) * (0.5 - t);
-        w[a][1] = 0.75 - t * t;
-        w[a][2] = 0.5 * (0.5 + t) * (0.5 + t);
+        // The B-splines centred on the corners nearest - 1 .. nearest + 1, at
+        // q - nearest in [-1/2, 1/2].
+        QuadraticWeights(q - static_cast<double>(nearest[a]) + 0.5, w[a]);
       }
       const Vec3d splat = (samples.areas[s] * inv_volume) * samples.normals[s];
       for (int oz = 0; oz < 3; ++oz) {
@@ -580,13 +581,6 @@ Solution SolveDegree1(const Octree& tree,
 
 // ---- Degree 2: quadratic B-splines centred on the nodes ----
 
-// The three quadratic B-splines that are non-zero in a unit cell, at t in
-// [0, 1]: local index a is the function centred a - 1 cells from the cell.
-inline void QuadraticWeights(double t, double w[3]) {
-  w[0] = 0.5 * (1.0 - t) * (1.0 - t);
-  w[1] = 0.75 - (t - 0.5) * (t - 0.5);
-  w[2] = 0.5 * t * t;
-}
 inline void QuadraticDerivatives(double t, double w[3]) {
   w[0] = t - 1.0;
   w[1] = 1.0 - 2.0 * t;
