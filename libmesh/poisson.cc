@@ -204,17 +204,9 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
       samples.normals[s] = cloud.normals[used[s]].cast<double>().normalized();
     });
 
-    // Splat depth: one more than the finest depth d whose cell holds >= 2
-    // samples_per_node samples (counted over the Morton order, where every
-    // cell of every depth is a contiguous run; 0 if even the root holds
-    // fewer), at most the requested depth. Counting in the parent cell averages the
-    // density over a 2 x 2 patch of the child depth's surface, which is far
-    // less noisy than the sample's own cell (where one sample more or less
-    // flips the depth, so neighbouring samples land on different depths);
-    // the factor 2 was measured: it gives PoissonRecon's (colmap's) face
-    // counts and fit on CGAL's kitten and building scans (docs/POISSON.md).
-    // The sample's area is its depth-d cell's area shared among the cell's
-    // samples.
+    // Samples in the Morton order of their finest cells, then each one's
+    // splat depth and area from a smooth density estimate
+    // (pr::EstimateSplatDepths).
     const int max_depth = options.depth;
     std::vector<uint64_t> keys(ns);
     tbb::parallel_for(size_t{0}, ns, [&](size_t s) {
@@ -238,27 +230,8 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
     permute(&used);
     permute(&samples.positions);
     permute(&samples.normals);
-    permute(&keys);
-    samples.depths.assign(ns, 0);
-    samples.areas.assign(ns, 1.0 / static_cast<double>(ns));  // depth 0: the root's area shared
-    for (int d = 0; d < max_depth; ++d) {
-      const int shift = 3 * (max_depth - d);
-      size_t begin = 0;
-      while (begin < ns) {
-        size_t end = begin + 1;
-        const uint64_t cell = keys[begin] >> shift;
-        while (end < ns && (keys[end] >> shift) == cell) ++end;
-        const double count = static_cast<double>(end - begin);
-        if (count >= 2.0 * options.samples_per_node) {
-          const double area = std::ldexp(1.0, -2 * d) / count;
-          for (size_t k = begin; k < end; ++k) {
-            samples.depths[k] = d + 1;
-            samples.areas[k] = area;
-          }
-        }
-        begin = end;
-      }
-    }
+    std::vector<uint64_t>().swap(keys);
+    pr::EstimateSplatDepths(samples.positions, max_depth, options.samples_per_node, &samples.depths, &samples.areas);
     int reached = 0;
     for (int d : samples.depths) reached = std::max(reached, d);
     rep.reached_depth = reached;
@@ -291,22 +264,25 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
       rep.initial_residual_per_depth.push_back(l.initial_residual);
       rep.final_residual_per_depth.push_back(l.final_residual);
     }
-    // Iso-value: the area-weighted mean of the implicit function at the
-    // samples (KH06 sec. 4.3), summed in fixed blocks.
+    // Iso-value: the mean of the implicit function over the samples, every
+    // sample weighing the same (KH06 sec. 4.3; PoissonRecon averages over its
+    // samples, not over their areas). f at the samples varies over an open
+    // scene, and the area weighting let the sparse samples (isolated
+    // outliers, the rims of holes: large areas each) set the level of the
+    // dense ones: on fused.ply at depth 10 the surface sat about 1 cm
+    // behind the points near the data (signed -0.011 m), with the plain
+    // mean +0.002 m (mesh -> GT near the data 0.185 -> 0.171 m, COLMAP
+    // 0.154). Summed in sample order.
     // (Degree 2: the solve evaluated f at every sample's leaf already.)
     std::vector<double> at_samples(ns);
     tbb::parallel_for(size_t{0}, ns, [&](size_t s) {
-      const double f =
+      at_samples[s] =
           solution.degree == 2 ? solution.at_samples[s] : pr::EvaluateImplicit(tree, solution, samples.positions[s]);
-      at_samples[s] = f * samples.areas[s];
     });
     std::vector<double>().swap(solution.at_samples);
-    double weighted = 0.0, total_area = 0.0;
-    for (size_t s = 0; s < ns; ++s) {
-      weighted += at_samples[s];
-      total_area += samples.areas[s];
-    }
-    rep.iso_value = weighted / total_area;
+    double sum = 0.0;
+    for (size_t s = 0; s < ns; ++s) sum += at_samples[s];
+    rep.iso_value = sum / static_cast<double>(ns);
     timer.Phase("solve");
 
     std::vector<Vec3d> unit_positions;

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <numeric>
 
 namespace meshloc::mesh::poisson {
 namespace {
@@ -146,6 +147,163 @@ size_t Octree::MemoryBytes() const {
              l.group_corners.capacity() * sizeof(l.group_corners[0]);
   }
   return bytes;
+}
+
+namespace {
+
+// The kernel density W (EstimateSplatDepths) at depth k of the samples
+// `wanted` (sorted indices): the weights of the 27 functions around each
+// wanted sample, from every sample within their supports.
+std::vector<double> KernelDensity(const std::vector<Vec3d>& points, const std::vector<uint32_t>& wanted, int k) {
+  const size_t n = points.size();
+  const double resolution = static_cast<double>(uint64_t{1} << k);
+  const int64_t size = int64_t{1} << k;
+  auto cell_key = [&](size_t s) {
+    const auto c = CellOf(points[s], k);
+    return MortonEncode(c[0], c[1], c[2]);
+  };
+  // The functions around the wanted samples (their cells, dilated), and
+  // the cells of the samples that reach them (dilated once more). The
+  // wanted samples are dense at depth k (EstimateSplatDepths), so these
+  // sets stay a few times the wanted samples' cells.
+  std::vector<uint64_t> cells;
+  cells.reserve(wanted.size());
+  for (uint32_t s : wanted) cells.push_back(cell_key(s));
+  SortUnique(&cells);
+  cells = Dilate(std::move(cells), k);
+  const std::vector<uint64_t> near = Dilate(cells, k);
+  SortedKeyIndex cell_index, near_index;
+  cell_index.Build(cells, 3 * k);
+  near_index.Build(near, 3 * k);
+  // The indices in `cells` of the 27 cells around the cell `key` (-1:
+  // outside the grid or not in `cells`), looked up once per run of samples
+  // in one cell (the samples are in Morton order).
+  auto neighbours = [&](uint64_t key, std::array<int32_t, 27>* out) {
+    uint32_t c[3];
+    MortonDecode(key, &c[0], &c[1], &c[2]);
+    for (int i = 0; i < 27; ++i) {
+      const int64_t q[3] = {int64_t{c[0]} + i % 3 - 1, int64_t{c[1]} + (i / 3) % 3 - 1, int64_t{c[2]} + i / 9 - 1};
+      const bool inside = q[0] >= 0 && q[1] >= 0 && q[2] >= 0 && q[0] < size && q[1] < size && q[2] < size;
+      (*out)[i] =
+          inside
+              ? cell_index.Find(
+                    cells,
+                    MortonEncode(static_cast<uint32_t>(q[0]), static_cast<uint32_t>(q[1]), static_cast<uint32_t>(q[2])))
+              : -1;
+    }
+  };
+  // The 27 B-spline values of the functions around p (its cell's).
+  auto values = [&](const Vec3d& p, double b[27]) {
+    const auto c = CellOf(p, k);
+    double w[3][3];
+    for (int a = 0; a < 3; ++a) QuadraticWeights(std::clamp(p[a] * resolution - c[a], 0.0, 1.0), w[a]);
+    for (int i = 0; i < 27; ++i) b[i] = w[0][i % 3] * w[1][(i / 3) % 3] * w[2][i / 9];
+  };
+  std::vector<double> weight(cells.size(), 0.0);
+  {
+    uint64_t last = ~uint64_t{0};
+    bool use = false;
+    std::array<int32_t, 27> around;
+    for (size_t s = 0; s < n; ++s) {
+      const uint64_t key = cell_key(s);
+      if (key != last) {
+        last = key;
+        use = near_index.Find(near, key) >= 0;
+        if (use) neighbours(key, &around);
+      }
+      if (!use) continue;
+      double b[27];
+      values(points[s], b);
+      for (int i = 0; i < 27; ++i) {
+        if (around[i] >= 0) weight[around[i]] += b[i];
+      }
+    }
+  }
+  // A plane through the cells' centres gives each of its samples 19/32 of
+  // a cell's samples: the normal axis's sum_a b_a(1/2)^2 (the in-plane
+  // axes integrate to 1).
+  constexpr double kPlane = 19.0 / 32.0;
+  std::vector<double> density(wanted.size());
+  constexpr size_t kChunk = 4096;
+  tbb::parallel_for(size_t{0}, (wanted.size() + kChunk - 1) / kChunk, [&](size_t chunk) {
+    uint64_t last = ~uint64_t{0};
+    std::array<int32_t, 27> around;
+    const size_t end = std::min(wanted.size(), (chunk + 1) * kChunk);
+    for (size_t i = chunk * kChunk; i < end; ++i) {
+      const uint64_t key = cell_key(wanted[i]);
+      if (key != last) {
+        last = key;
+        neighbours(key, &around);
+      }
+      double b[27];
+      values(points[wanted[i]], b);
+      double sum = 0.0;
+      for (int j = 0; j < 27; ++j) {
+        if (around[j] >= 0) sum += b[j] * weight[around[j]];
+      }
+      density[i] = sum / kPlane;
+    }
+  });
+  return density;
+}
+
+}  // namespace
+
+void EstimateSplatDepths(const std::vector<Vec3d>& points,
+                         int max_depth,
+                         double samples_per_node,
+                         std::vector<int>* depths,
+                         std::vector<double>* areas) {
+  const size_t n = points.size();
+  const int kd = std::max(0, max_depth - 2);
+  const double log4 = std::log(4.0);
+  std::vector<double> depth(n, 0.0);
+  // The depth k_s at which the kernel is evaluated: the finest depth up to
+  // the kernel depth whose cell (a run of the Morton order) holds at least
+  // 4 samples_per_node samples, so the kernel is only evaluated where the
+  // samples are dense (around sparse samples its cells would be 27 per
+  // sample); then D = k_s + log4(W / samples_per_node), the areal law (a
+  // cell a depth finer holds a quarter of the samples) carrying the
+  // smooth estimate to the depth where a cell holds samples_per_node; below
+  // the kernel depth at most k_s + 2 (the cells at k_s + 1 hold fewer than 4 samples_per_node,
+  // so by the same law those at k_s + 2 fewer than samples_per_node): an
+  // outlier whose coarse cell also holds a surface gets the surface's
+  // density in the kernel there, not its depth.
+  std::vector<uint64_t> keys(n);
+  tbb::parallel_for(size_t{0}, n, [&](size_t s) {
+    const auto c = CellOf(points[s], kd);
+    keys[s] = MortonEncode(c[0], c[1], c[2]);
+  });
+  std::vector<int> level(n, 0);
+  for (int k = 1; k <= kd; ++k) {
+    const int shift = 3 * (kd - k);
+    for (size_t begin = 0; begin < n;) {
+      size_t end = begin + 1;
+      while (end < n && (keys[end] >> shift) == (keys[begin] >> shift)) ++end;
+      if (static_cast<double>(end - begin) >= 4.0 * samples_per_node) {
+        std::fill(
+            level.begin() + static_cast<std::ptrdiff_t>(begin), level.begin() + static_cast<std::ptrdiff_t>(end), k);
+      }
+      begin = end;
+    }
+  }
+  std::vector<uint64_t>().swap(keys);
+  std::vector<std::vector<uint32_t>> wanted(kd + 1);
+  for (size_t s = 0; s < n; ++s) wanted[level[s]].push_back(static_cast<uint32_t>(s));
+  for (int k = 0; k <= kd; ++k) {
+    if (wanted[k].empty()) continue;
+    const std::vector<double> density = KernelDensity(points, wanted[k], k);
+    for (size_t i = 0; i < wanted[k].size(); ++i) {
+      const double above = std::log(density[i] / samples_per_node) / log4;
+      depth[wanted[k][i]] = k + (k < kd ? std::min(2.0, above) : above);
+    }
+  }
+  depths->resize(n);
+  areas->resize(n);
+  for (size_t s = 0; s < n; ++s) {
+    (*areas)[s] = std::exp(-depth[s] * log4) / samples_per_node;
+    (*depths)[s] = static_cast<int>(std::ceil(std::clamp(depth[s], 0.0, static_cast<double>(max_depth))));
+  }
 }
 
 Octree BuildOctree(const std::vector<Vec3d>& points,

@@ -225,6 +225,45 @@ Octree BuildOctree(const std::vector<Vec3d>& points,
                    int max_depth,
                    int full_depth);
 
+// The three quadratic B-splines that are non-zero in a unit cell, at t in
+// [0, 1]: local index a is the function centred a - 1 cells from the cell.
+inline void QuadraticWeights(double t, double w[3]) {
+  w[0] = 0.5 * (1.0 - t) * (1.0 - t);
+  w[1] = 0.75 - (t - 0.5) * (t - 0.5);
+  w[2] = 0.5 * t * t;
+}
+
+// The splat depth of every sample from a smooth density estimate, as
+// PoissonRecon's (Kazhdan & Hoppe 2013, sec. 4.1). At depth k every sample
+// adds the quadratic B-splines of the 27 depth-k cells around it,
+// evaluated at itself, into those cells' weights; W_k(p_s) = sum_j
+// B_j(p_s) weight_j / (19/32) estimates the samples in one depth-k cell of
+// the surface around p_s (19/32 = sum_a b_a(1/2)^2: what a plane through
+// the cells' centres gives per sample in a cell; the in-plane axes
+// integrate to 1). The kernel is evaluated at k_s, the finest depth up to
+// the kernel depth kd = max_depth - 2 (PoissonRecon's default) whose cell
+// holds at least 4 samples_per_node samples, and the sample's depth D_s
+// (where a cell holds samples_per_node) follows by the areal law, D = k_s
+// + log4(W / samples_per_node), at most k_s + 2 below the kernel depth
+// (the cells at k_s + 1 hold fewer than 4 samples_per_node). Below the kernel depth D does not
+// depend on the requested depth, so a deeper --depth does not refine a
+// sparse scan further. PoissonRecon walks from kd to coarser depths
+// instead (the same rule); evaluating the kernel where the samples are
+// sparser than its cells needs 27 cells per sample (seconds and gigabytes
+// for 1 M points at depth 12). depths[s] = ceil(D_s) clamped to [0,
+// max_depth]: where the normal is splatted and the tree refined.
+// PoissonRecon splits the normal between ceil(D) and ceil(D) - 1;
+// measured here, that smoothed the field too much (points->mesh at depth
+// 8: kitten 8.1e-4 split, 5.2e-4 not, colmap 7.2e-4; building 0.072 /
+// 0.066 / 0.073). areas[s] = 4^-D_s / samples_per_node (unclamped D): the
+// surface a sample stands for. `points` in the unit cube, in Morton order
+// of their cells (runs of one cell share their lookups). Deterministic.
+void EstimateSplatDepths(const std::vector<Vec3d>& points,
+                         int max_depth,
+                         double samples_per_node,
+                         std::vector<int>* depths,
+                         std::vector<double>* areas);
+
 // Cell coordinates of `p` at `depth`, clamped to the grid. Inline, with the
 // grid size as an exact power of two instead of ldexp (it was 10 % of the
 // reconstruction's time at depth 8 on 1 M points, called per sample and

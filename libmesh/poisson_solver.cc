@@ -10,14 +10,6 @@
 namespace meshloc::mesh::poisson {
 namespace {
 
-// The three quadratic B-splines that are non-zero in a unit cell, at t in
-// [0, 1]: local index a is the function centred a - 1 cells from the cell.
-inline void QuadraticWeights(double t, double w[3]) {
-  w[0] = 0.5 * (1.0 - t) * (1.0 - t);
-  w[1] = 0.75 - (t - 0.5) * (t - 0.5);
-  w[2] = 0.5 * t * t;
-}
-
 // Dot products and norms sum fixed blocks in parallel and the block sums in
 // order, so the result does not depend on the thread count.
 constexpr size_t kBlock = 8192;

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -112,4 +113,89 @@ TEST(PoissonOctreeTest, CompactTablesMatchTheirDefinitions) {
 }
 
 }  // namespace
+// A plane sampled on a regular grid of spacing 1/512 (rho = 512^2 samples
+// per unit area), at the centres of the depth-8 cells (on the borders of
+// the depth-9 ones), in Morton order as ReconstructPoisson passes them.
+std::vector<pr::Vec3d> SampledPlane(double* rho) {
+  std::vector<pr::Vec3d> points;
+  for (int i = 0; i <= 256; ++i) {
+    for (int j = 0; j <= 256; ++j) points.emplace_back(0.25 + i / 512.0, 0.25 + j / 512.0, 0.5 + 0.5 / 256.0);
+  }
+  std::sort(points.begin(), points.end(), [](const pr::Vec3d& a, const pr::Vec3d& b) {
+    const auto ca = pr::CellOf(a, 16), cb = pr::CellOf(b, 16);
+    return pr::MortonEncode(ca[0], ca[1], ca[2]) < pr::MortonEncode(cb[0], cb[1], cb[2]);
+  });
+  *rho = 512.0 * 512.0;
+  return points;
+}
+
+// The splat depth is where a cell of the surface holds samples_per_node
+// samples: log4(rho / 1.5) = 8.71 on the plane. A depth-8 cell holds 4
+// samples (fewer than 4 x 1.5), a depth-7 one 16, so the kernel is
+// evaluated at depth 7, where the plane lies a quarter cell above the
+// cells' borders: W_7 = 16 x 0.553 / (19/32) = 14.9, D = 7 + log4(14.9 /
+// 1.5) = 8.66. Each sample stands for about 1 / rho of the surface.
+TEST(PoissonOctreeTest, SplatDepthFollowsTheSampleDensity) {
+  double rho = 0.0;
+  const std::vector<pr::Vec3d> points = SampledPlane(&rho);
+  std::vector<int> depths;
+  std::vector<double> areas;
+  pr::EstimateSplatDepths(points, 11, 1.5, &depths, &areas);
+  ASSERT_EQ(depths.size(), points.size());
+  ASSERT_EQ(areas.size(), points.size());
+  size_t interior = 0;
+  for (size_t s = 0; s < points.size(); ++s) {
+    // Away from the patch's rim (where the density falls off).
+    if (std::abs(points[s].x() - 0.5) > 0.2 || std::abs(points[s].y() - 0.5) > 0.2) continue;
+    ++interior;
+    const double depth = -std::log(areas[s] * 1.5) / std::log(4.0);
+    EXPECT_NEAR(depth, 8.66, 0.02) << "sample " << s;
+    EXPECT_EQ(depths[s], 9) << "sample " << s;
+    EXPECT_NEAR(areas[s] * rho, 1.07, 0.02) << "sample " << s;
+  }
+  EXPECT_GT(interior, 40000u);
+  // Rim samples have fewer neighbours: never deeper than the interior.
+  for (size_t s = 0; s < points.size(); ++s) EXPECT_LE(depths[s], 9) << "sample " << s;
+}
+
+// Where the samples are sparser than the kernel depth's cells, their depth
+// does not depend on the requested depth, so a deeper --depth does not
+// refine a sparse scan further. Where they are denser, the depth is
+// extrapolated from the kernel depth and clamped to max_depth, the area
+// unchanged. An outlier far from the plane gets a shallow depth although
+// its depth-1 cell holds the whole plane.
+TEST(PoissonOctreeTest, SplatDepthOfSparseSamplesIgnoresTheRequestedDepth) {
+  double rho = 0.0;
+  std::vector<pr::Vec3d> points = SampledPlane(&rho);
+  points.emplace_back(0.5, 0.5, 0.8);  // last in Morton order too (largest z)
+  std::vector<int> depths11, depths14, depths7;
+  std::vector<double> areas11, areas14, areas7;
+  pr::EstimateSplatDepths(points, 11, 1.5, &depths11, &areas11);
+  pr::EstimateSplatDepths(points, 14, 1.5, &depths14, &areas14);
+  pr::EstimateSplatDepths(points, 7, 1.5, &depths7, &areas7);
+  for (size_t s = 0; s + 1 < points.size(); ++s) {
+    EXPECT_EQ(depths11[s], depths14[s]) << "sample " << s;
+    EXPECT_DOUBLE_EQ(areas11[s], areas14[s]) << "sample " << s;
+    const bool interior = std::abs(points[s].x() - 0.5) <= 0.2 && std::abs(points[s].y() - 0.5) <= 0.2;
+    if (interior) {
+      EXPECT_EQ(depths7[s], 7) << "sample " << s;
+    }
+  }
+  // Depth 7: the kernel depth 5 holds 4^3 x 4 = 256 samples per cell; the
+  // plane lies 1/16 of a depth-5 cell above a cell border, where the normal
+  // axis's sum of squared B-splines is 0.505 instead of 19/32, so W_5 =
+  // 217.8 and D = 5 + log4(217.8 / 1.5) = 8.59.
+  const size_t centre =
+      std::min_element(points.begin(),
+                       points.end() - 1,
+                       [](const auto& a, const auto& b) {
+                         return (a - pr::Vec3d(0.5, 0.5, 0.5)).norm() < (b - pr::Vec3d(0.5, 0.5, 0.5)).norm();
+                       }) -
+      points.begin();
+  EXPECT_NEAR(-std::log(areas7[centre] * 1.5) / std::log(4.0), 8.59, 0.01);
+  const size_t outlier = points.size() - 1;
+  EXPECT_LE(depths11[outlier], 4);
+  EXPECT_EQ(depths11[outlier], depths14[outlier]);
+}
+
 }  // namespace meshloc::mesh
