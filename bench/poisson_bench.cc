@@ -636,17 +636,22 @@ int main(int argc, char** argv) {
       "GT distances on the samples within 1 %% of the diagonal of an input point, \"whole\": all samples)\n\n",
       samples);
   std::printf(
-      "| input | depth | engine | vertex err mean / p95 | mesh→GT mean / RMS | GT→mesh mean / RMS | mesh→GT whole "
-      "mean | points→mesh mean / p95 | unsupported vertices |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|\n");
+      "| input | depth | engine | vertex err mean / p95 | mesh→GT mean / RMS | GT→mesh mean / RMS | mesh↔GT "
+      "symmetric mean | mesh→GT whole mean | points→mesh mean / p95 | unsupported vertices |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Run& r : runs) {
-    std::printf("| %s | %d | %s | %s | %s | %s | %s | %s | %s |\n",
+    // Accuracy and completeness near the data in one number (the mean of
+    // the two directions' means): a surface drawn across a hole raises the
+    // first and lowers the second.
+    const bool both = r.to_gt.mean >= 0 && r.gt_to_mesh.mean >= 0;
+    std::printf("| %s | %d | %s | %s | %s | %s | %s | %s | %s | %s |\n",
                 r.input.c_str(),
                 r.depth,
                 r.engine.c_str(),
                 Pair(r.vertex_error.mean, r.vertex_error.p95).c_str(),
                 Pair(r.to_gt.mean, r.to_gt.rms).c_str(),
                 Pair(r.gt_to_mesh.mean, r.gt_to_mesh.rms).c_str(),
+                both ? Number(0.5 * (r.to_gt.mean + r.gt_to_mesh.mean)).c_str() : "",
                 Number(r.to_gt_whole.mean).c_str(),
                 Pair(r.fit.mean, r.fit.p95).c_str(),
                 r.unsupported_fraction < 0 ? "" : (Number(100.0 * r.unsupported_fraction, "%.1f") + " %").c_str());
