@@ -36,9 +36,9 @@ struct PoissonOptions {
   // Screening weight alpha >= 0 (0 = classic unscreened Poisson); COLMAP's
   // default is 1, PoissonRecon's 4.
   double point_weight = 1.0;
-  // A sample is splatted (and the tree refined) one depth below the finest
-  // depth whose cell still holds at least twice this many samples (see
-  // poisson.cc); >= 1.
+  // A sample is splatted (and the tree refined) at the depth where a cell
+  // of the surface around it holds this many samples, from a smooth density
+  // estimate (poisson_octree.h, EstimateSplatDepths); >= 1.
   double samples_per_node = 1.5;
   // Bounding cube side / largest bounding-box side; >= 1.
   double scale = 1.1;

@@ -38,9 +38,10 @@ int main(int argc, char** argv) {
                  "after trimming, remove pieces below this fraction of the area");
   app.add_option("--point_weight", options.point_weight, "screening weight (0 = unscreened Poisson)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--samples_per_node",
-                 options.samples_per_node,
-                 "density for refining: a sample goes one depth below the finest whose cell holds 2x this many")
+  app.add_option(
+         "--samples_per_node",
+         options.samples_per_node,
+         "density for refining: a sample goes to the depth where a cell of the surface around it holds this many")
       ->check(CLI::Range(1.0, 1e9));
   app.add_option("--scale", options.scale, "bounding cube side / bounding box side")->check(CLI::Range(1.0, 100.0));
   app.add_option("--color", options.color, "colour pull factor (0 = no colours)")->check(CLI::NonNegativeNumber);
