@@ -264,25 +264,31 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
       rep.initial_residual_per_depth.push_back(l.initial_residual);
       rep.final_residual_per_depth.push_back(l.final_residual);
     }
-    // Iso-value: the mean of the implicit function over the samples, every
-    // sample weighing the same (KH06 sec. 4.3; PoissonRecon averages over its
-    // samples, not over their areas). f at the samples varies over an open
-    // scene, and the area weighting let the sparse samples (isolated
-    // outliers, the rims of holes: large areas each) set the level of the
-    // dense ones: on fused.ply at depth 10 the surface sat about 1 cm
-    // behind the points near the data (signed -0.011 m), with the plain
-    // mean +0.002 m (mesh -> GT near the data 0.185 -> 0.171 m, COLMAP
-    // 0.154). Summed in sample order.
-    // (Degree 2: the solve evaluated f at every sample's leaf already.)
+    // Iso-value: the area-weighted mean of the implicit function at the
+    // samples (KH06 sec. 4.3), the same quadrature of the surface as the
+    // screening's (poisson_solver.h). The plain mean over the samples (as
+    // PoissonRecon averages) was measured with both screenings: with
+    // equal screening weights it undid part of their bias (dense samples
+    // set the level: fused d10 mesh->GT near the data 0.187 -> 0.161 m, but
+    // GT->mesh 1.25 -> 1.64 m); with area-weighted screening the area mean
+    // is better on every accuracy row (fused d10 0.184 -> 0.172 m near the
+    // data, GT->mesh 0.366 -> 0.340 m; building d8 points->mesh 0.0640 ->
+    // 0.0637), the points->mesh fit of fused slightly worse (0.0353 ->
+    // 0.0393, COLMAP 0.065). (Degree 2: the solve evaluated f at every
+    // sample's leaf already.)
     std::vector<double> at_samples(ns);
     tbb::parallel_for(size_t{0}, ns, [&](size_t s) {
-      at_samples[s] =
+      const double f =
           solution.degree == 2 ? solution.at_samples[s] : pr::EvaluateImplicit(tree, solution, samples.positions[s]);
+      at_samples[s] = f * samples.areas[s];
     });
     std::vector<double>().swap(solution.at_samples);
-    double sum = 0.0;
-    for (size_t s = 0; s < ns; ++s) sum += at_samples[s];
-    rep.iso_value = sum / static_cast<double>(ns);
+    double weighted = 0.0, total_area = 0.0;
+    for (size_t s = 0; s < ns; ++s) {
+      weighted += at_samples[s];
+      total_area += samples.areas[s];
+    }
+    rep.iso_value = weighted / total_area;
     timer.Phase("solve");
 
     std::vector<Vec3d> unit_positions;

@@ -267,8 +267,6 @@ Solution SolveDegree1(const Octree& tree,
   const int max_depth = tree.max_depth;
   const size_t num_samples = samples.positions.size();
   reports->clear();
-  double total_area = 0.0;
-  for (size_t s = 0; s < num_samples; ++s) total_area += samples.areas[s];
 
   // Divergence constraints <grad phi_{d,k}, V>, from fine to coarse. At
   // each depth the normal field V of the samples splatted there is
@@ -425,8 +423,8 @@ Solution SolveDegree1(const Octree& tree,
     };
 
     // Screening samples aggregated per node (weighted centroids, as
-    // PoissonRecon does): weight alpha * 2^d * (A' / N) * count, with A' =
-    // samples_per_node * A (see SolverOptions::samples_per_node), at the
+    // PoissonRecon does): weight alpha * 2^d * samples_per_node * the sum
+    // of the samples' areas (see the energy in poisson_solver.h), at the
     // centroid of the samples in the node (summed in sample order). Only
     // the nodes holding samples are stored.
     std::vector<int32_t> screened;
@@ -442,20 +440,20 @@ Solution SolveDegree1(const Octree& tree,
       }
       // Samples come in Morton order, so their nodes mostly already are.
       if (!std::is_sorted(by_node.begin(), by_node.end())) std::sort(by_node.begin(), by_node.end());
-      const double scale = options.point_weight * options.samples_per_node * std::ldexp(1.0, d) * total_area /
-                           std::max<size_t>(num_samples, 1);
+      const double scale = options.point_weight * options.samples_per_node * std::ldexp(1.0, d);
       for (size_t begin = 0; begin < by_node.size();) {
         const int32_t n = static_cast<int32_t>(by_node[begin] >> 32);
         size_t end = begin;
         Vec3d sum = Vec3d::Zero();
-        double count = 0.0;
+        double count = 0.0, area = 0.0;
         for (; end < by_node.size() && static_cast<int32_t>(by_node[end] >> 32) == n; ++end) {
           sum += samples.positions[by_node[end] & 0xffffffffu];
           count += 1.0;
+          area += samples.areas[by_node[end] & 0xffffffffu];
         }
         screened_index[n] = static_cast<int32_t>(screened.size());
         screened.push_back(n);
-        screen_weight.push_back(count * scale);
+        screen_weight.push_back(area * scale);
         const Vec3d centroid = sum / count;
         const auto cell = NodeCell(level, n);
         std::array<double, 8> phi;
@@ -774,8 +772,6 @@ Solution SolveDegree2(const Octree& tree,
   const size_t num_samples = samples.positions.size();
   const Quadratic1D& q1 = Quadratic();
   reports->clear();
-  double total_area = 0.0;
-  for (size_t s = 0; s < num_samples; ++s) total_area += samples.areas[s];
 
   // The 125-entry stencils of one depth's functions over R^3 (offset
   // o + 2, index ox + 5 oy + 25 oz), without the factors of h.
@@ -1008,7 +1004,7 @@ Solution SolveDegree2(const Octree& tree,
 
     // The nodes holding samples at this depth (in node order), each with
     // its samples' range in by_node; for the screening the weight alpha *
-    // 2^d * (A' / N) * count at the samples' centroid, kept as the per-axis
+    // 2^d * samples_per_node * their area at the samples' centroid, kept as the per-axis
     // weights of the 3 x 3 x 3 functions around the node there.
     std::vector<uint64_t> by_node;
     by_node.reserve(num_samples);
@@ -1018,8 +1014,7 @@ Solution SolveDegree2(const Octree& tree,
     }
     if (!std::is_sorted(by_node.begin(), by_node.end())) std::sort(by_node.begin(), by_node.end());
     const bool screening = options.point_weight > 0.0;
-    const double scale = options.point_weight * options.samples_per_node * resolution * total_area /
-                         static_cast<double>(std::max<size_t>(num_samples, 1));
+    const double scale = options.point_weight * options.samples_per_node * resolution;
     std::vector<int32_t> held;
     std::vector<uint32_t> held_begin;
     std::vector<double> screen_weight;
@@ -1037,13 +1032,15 @@ Solution SolveDegree2(const Octree& tree,
       const int32_t n = static_cast<int32_t>(by_node[begin] >> 32);
       size_t end = begin;
       Vec3d sum = Vec3d::Zero();
+      double area = 0.0;
       for (; end < by_node.size() && static_cast<int32_t>(by_node[end] >> 32) == n; ++end) {
         sum += samples.positions[by_node[end] & 0xffffffffu];
+        area += samples.areas[by_node[end] & 0xffffffffu];
       }
       const double count = static_cast<double>(end - begin);
       if (screening) {
         screened_index[n] = static_cast<int32_t>(held.size());
-        screen_weight.push_back(count * scale);
+        screen_weight.push_back(area * scale);
         const Vec3d centroid = sum / count;
         const auto cell = NodeCell(level, n);
         std::array<float, 3> t;

@@ -44,11 +44,18 @@
 //
 // Energy (Kazhdan & Hoppe, "Screened Poisson Surface Reconstruction", ToG
 // 2013, eq. 4):
-//   E(f) = integral |grad f - V|^2 + alpha * (A / N) * sum_s (f(p_s) - t)^2
+//   E(f) = integral |grad f - V|^2 + alpha * sum_s a_s (f(p_s) - t)^2
 // with V the normal field splatted into the hats of each sample's depth
-// (Kazhdan, Bolitho & Hoppe 2006, sec. 4.2), A the total sample area
-// (PoissonRecon's estimate of it, see SolverOptions::samples_per_node), N
-// the number of samples and t the level f has at the samples (KH13 pull
+// (Kazhdan, Bolitho & Hoppe 2006, sec. 4.2), a_s the surface area sample s
+// stands for (times samples_per_node, see SolverOptions::samples_per_node)
+// and t the level f has at the samples. KH13 writes alpha * (A / N) *
+// sum_s: the same sum for evenly spread samples; weighted by each sample's
+// own area it is a quadrature of the surface integral of (f - t)^2 for any
+// sampling, so sparse regions are not screened more weakly than dense ones
+// (with A / N each, on fused.ply f at the sparse samples sat below the
+// dense ones' level and the surface bulged 0.5-1.8 m in front of the data:
+// mesh->GT near the data at depth 10 0.229 -> 0.184 m, GT->mesh 0.60 ->
+// 0.37 m; see docs/POISSON.md). (KH13 pull
 // towards 0 with a free additive constant; under the Dirichlet boundary the
 // constant is fixed, so t is estimated at each depth from the coarser
 // solution, see SolveScreenedPoisson). The Galerkin system (K + S) x = div is solved depth
@@ -75,15 +82,13 @@ struct Samples {
 
 struct SolverOptions {
   double point_weight = 1.0;  // alpha; 0 = unscreened Poisson
-  // The screening's area A (KH13: alpha * A / sum of the sample weights,
-  // with unit weights) is taken as PoissonRecon estimates it, so that a
-  // point_weight means what it means to `colmap poisson_mesher`: there each
-  // sample stands for the face area of a node at the depth where nodes
-  // hold samples_per_node samples, so the estimate is samples_per_node
-  // times the surface area that Samples::areas sums to. With the plain
-  // area the screening was weaker than colmap's at the same point_weight
-  // (points->mesh at depth 8, kitten 7.6e-4 vs colmap 7.2e-4, building
-  // 0.077 vs 0.073).
+  // The screening's areas are taken as PoissonRecon estimates them, so that
+  // a point_weight means what it means to `colmap poisson_mesher`: there
+  // each sample stands for the face area of a node at the depth where nodes
+  // hold samples_per_node samples, samples_per_node times the area that
+  // Samples::areas holds. With the plain areas the screening was weaker
+  // than colmap's at the same point_weight (points->mesh at depth 8,
+  // kitten 7.6e-4 vs colmap 7.2e-4, building 0.077 vs 0.073).
   double samples_per_node = 1.5;
   int max_iterations = 40;      // conjugate-gradient iterations per depth (deeper than full_depth)
   int coarse_iterations = 200;  // iterations at depths <= full_depth

@@ -195,19 +195,17 @@ TEST_P(PoissonDegreeTest, ScreeningPullsTheSurfaceOntoTheSamples) {
   const Mesh mesh = ReconstructPoisson(cloud, options, nullptr);
   const double strong = MeanSampleToMeshDistance(cloud, mesh, 10);
   ExpectWatertightManifold(mesh);
-  // Measured mean sample-to-mesh distances: unscreened 0.0207 h, point_weight
-  // 1 0.0162 h (0.78 x unscreened), point_weight 4 0.0159 h (0.976 x
+  // Measured mean sample-to-mesh distances: unscreened 0.0215 h, point_weight
+  // 1 0.0161 h (0.75 x unscreened), point_weight 4 0.0152 h (0.94 x
   // point_weight 1). The bounds leave a margin for rounding but fail if the
   // screening is much weaker than now (e.g. without its 2^d depth scaling,
   // point_weight 4 at depth 6 acts like 4 / 64 and lands near the
   // unscreened distance) or does not grow with point_weight.
-  // Degree 2 is as close to the samples unscreened (0.0210 h) and its
-  // screening has less to pull: point_weight 1 measured 1.004 x unscreened
-  // (0.97 x with the splat depths before EstimateSplatDepths), point_weight
-  // 4 0.90 x, 0.0188 h.
+  // Degree 2 is further from the samples unscreened (0.0224 h): measured
+  // 0.87 x and 0.81 x unscreened at point_weight 1 and 4, 0.0182 h.
   const bool quadratic = GetParam() == 2;
-  EXPECT_LT(weak, (quadratic ? 1.01 : 0.9) * unscreened);
-  EXPECT_LT(strong, (quadratic ? 0.95 : 0.99) * weak);
+  EXPECT_LT(weak, (quadratic ? 0.99 : 0.9) * unscreened);
+  EXPECT_LT(strong, 0.97 * weak);
   EXPECT_LT(strong, (quadratic ? 0.95 : 0.8) * unscreened);
   EXPECT_LT(strong, 0.025 * h);
 }
@@ -239,9 +237,9 @@ TEST_P(PoissonDegreeTest, NoisySphereHasNoRadialBiasAtAnyScreening) {
     }
     const double n = static_cast<double>(mesh.NumVertices());
     ASSERT_GT(n, 1000.0);
-    // Measured signed mean / mean |error| over ~61 k vertices: 0.0008 h /
-    // 0.037 h (point_weight 0), 0.0015 h / 0.045 h (1), 0.0044 h / 0.062 h
-    // (4); degree 2 -0.0007 h / 0.032 h, 0.0011 h / 0.037 h, 0.0105 h /
+    // Measured signed mean / mean |error| over ~61 k vertices: 0.0047 h /
+    // 0.037 h (point_weight 0), 0.0021 h / 0.044 h (1), 0.0049 h / 0.060 h
+    // (4); degree 2 0.0039 h / 0.032 h, 0.0026 h / 0.037 h, 0.0113 h /
     // 0.050 h. An iso-value off by 2 % (0.01 of the unit jump) gives
     // -0.022 h to -0.033 h here and fails both bounds, while the sphere test
     // above still passes.
@@ -309,13 +307,12 @@ TEST_P(PoissonDegreeTest, UnevenSamplingRefinesOnlyWhereTheSamplesAre) {
       ++rest_vertices;
     }
   }
-  // Measured: degree 1 0.020 h8 and 0.067 h5, degree 2 0.015 h8 and
-  // 0.23 h5 (below 0.2 h5 before the splat depths came from the kernel
-  // density estimate and the iso-value from the plain mean over the
-  // samples, which the dense cap dominates; see docs/POISSON.md).
-  const bool quadratic = GetParam() == 2;
+  // Measured: degree 1 0.018 h8 and 0.015 h5, degree 2 0.024 h8 and
+  // 0.014 h5. (Degree 2's sparse part was at 0.23 h5 while the screening
+  // weighed every sample the same and the iso-value followed the dense
+  // cap; weighted by the samples' areas it screens both parts alike.)
   EXPECT_LT(cap_error / cap_vertices, 0.2 * 2.2 / 256);
-  EXPECT_LT(rest_error / rest_vertices, (quadratic ? 0.26 : 0.2) * 2.2 / 32);
+  EXPECT_LT(rest_error / rest_vertices, 0.2 * 2.2 / 32);
 }
 
 // The extractor alone on a tree whose depth jumps from 3 to 7 across a
