@@ -12,7 +12,9 @@
 //   of the surface the data saw). Restricted because the untrimmed surface
 //   Poisson closes around an open scene far from any sample, and the GT
 //   surface no camera saw, would otherwise dominate both; the mesh -> GT
-//   mean over the whole surface is given as well;
+//   mean over the whole surface is given as well, and for a dataset the
+//   near-data mesh -> GT broken down by the samples' distance from the data
+//   (a surface drawn across a hole lies far from every point);
 // * between the two engines' meshes: the symmetric Chamfer distance, both
 //   directions (mean and RMS of the sample-to-surface distances each way;
 //   the symmetric mean is the average of the two means, the symmetric RMS
@@ -184,15 +186,27 @@ Stats Symmetric(const Stats& ab, const Stats& ba) {
   return s;
 }
 
-// The points within `limit` of an input point.
-std::vector<K::Point_3> NearData(const std::vector<K::Point_3>& points, const KdSearch::Tree& kd, double limit) {
+// The points within `limit` of an input point; with `distances`, each
+// kept point's distance to the nearest input point.
+std::vector<K::Point_3> NearData(const std::vector<K::Point_3>& points,
+                                 const KdSearch::Tree& kd,
+                                 double limit,
+                                 std::vector<double>* distances = nullptr) {
   std::vector<K::Point_3> out;
+  if (distances) distances->clear();
   for (const auto& p : points) {
     KdSearch search(kd, p, 1);
-    if (search.begin()->second <= limit * limit) out.push_back(p);
+    if (search.begin()->second > limit * limit) continue;
+    out.push_back(p);
+    if (distances) distances->push_back(std::sqrt(search.begin()->second));
   }
   return out;
 }
+
+// Upper ends of the distance-from-the-data bins of the mesh->GT breakdown,
+// as fractions of the near-data limit.
+constexpr double kNearBins[] = {0.05, 0.1, 0.25, 0.5, 1.0};
+constexpr int kNumNearBins = 5;
 
 // ReadPlyMesh, or for a file it rejects, CGAL's polygon-soup reader with the
 // faces that touch a non-finite vertex left out (counted in *dropped).
@@ -236,9 +250,12 @@ struct Run {
   Stats vertex_error;                       // |‖v‖ − 1| over the vertices (sphere only)
   Stats to_gt, gt_to_mesh;                  // surface samples near the data, both directions
   Stats to_gt_whole;                        // mesh -> GT over the whole surface
-  size_t dropped_faces = 0;                 // faces on non-finite vertices (lenient read)
-  Stats fit;                                // input points -> mesh
-  double unsupported_fraction = -1;         // vertices > 1 % of the diagonal from every point
+  // mesh -> GT near the data by the samples' distance from the data
+  // (kNearBins): the share of the near samples in each bin and their mean.
+  double bin_share[kNumNearBins] = {}, bin_mean[kNumNearBins] = {};
+  size_t dropped_faces = 0;          // faces on non-finite vertices (lenient read)
+  Stats fit;                         // input points -> mesh
+  double unsupported_fraction = -1;  // vertices > 1 % of the diagonal from every point
 };
 
 struct Comparison {
@@ -552,7 +569,8 @@ int main(int argc, char** argv) {
           }
           r.unsupported_fraction = static_cast<double>(far) / std::max<size_t>(1, m.NumVertices());
           std::vector<K::Point_3> own = SampleSurface(*surface, samples, 11);
-          std::vector<K::Point_3> near = NearData(own, kd, near_limit);
+          std::vector<double> from_data;
+          std::vector<K::Point_3> near = NearData(own, kd, near_limit, &from_data);
           if (is_sphere) {
             auto to_sphere = [](const std::vector<K::Point_3>& points) {
               std::vector<double> s;
@@ -568,6 +586,17 @@ int main(int argc, char** argv) {
           } else if (gt_surface) {
             r.to_gt = DistancesTo(*gt_surface, near);
             r.to_gt_whole = DistancesTo(*gt_surface, own);
+            double count[kNumNearBins] = {};
+            for (size_t i = 0; i < near.size(); ++i) {
+              int b = 0;
+              while (b + 1 < kNumNearBins && from_data[i] > kNearBins[b] * near_limit) ++b;
+              count[b] += 1.0;
+              r.bin_mean[b] += std::sqrt(gt_surface->tree->squared_distance(near[i]));
+            }
+            for (int b = 0; b < kNumNearBins; ++b) {
+              r.bin_share[b] = near.empty() ? 0.0 : count[b] / static_cast<double>(near.size());
+              r.bin_mean[b] = count[b] > 0 ? r.bin_mean[b] / count[b] : -1.0;
+            }
           }
           if (!gt_samples.empty()) r.gt_to_mesh = DistancesTo(*surface, gt_samples);
           mesh_samples[engine] = std::move(own);
@@ -655,6 +684,30 @@ int main(int argc, char** argv) {
                 Number(r.to_gt_whole.mean).c_str(),
                 Pair(r.fit.mean, r.fit.p95).c_str(),
                 r.unsupported_fraction < 0 ? "" : (Number(100.0 * r.unsupported_fraction, "%.1f") + " %").c_str());
+  }
+  // Where the near-data mesh->GT error comes from: a surface drawn across a
+  // hole lies far from every point, so an engine that closes more holes
+  // (lower GT->mesh) has more of its near samples in the far bins, and its
+  // overall mean can be higher while every bin's is lower.
+  bool any_bins = false;
+  for (const Run& r : runs) any_bins = any_bins || (r.to_gt.mean >= 0 && r.vertex_error.mean < 0);
+  if (any_bins) {
+    std::printf(
+        "\nMesh→GT near the data by the distance of the mesh sample from the nearest input point (fraction of the "
+        "near limit, 1 %% of the diagonal): share of the near samples, mean distance to GT\n\n| input | depth | "
+        "engine |");
+    for (int b = 0; b < kNumNearBins; ++b) std::printf(" ≤ %.2f |", kNearBins[b]);
+    std::printf("\n|---|---|---|");
+    for (int b = 0; b < kNumNearBins; ++b) std::printf("---|");
+    std::printf("\n");
+    for (const Run& r : runs) {
+      if (r.to_gt.mean < 0 || r.vertex_error.mean >= 0) continue;
+      std::printf("| %s | %d | %s |", r.input.c_str(), r.depth, r.engine.c_str());
+      for (int b = 0; b < kNumNearBins; ++b) {
+        std::printf(" %.1f %%, %s |", 100.0 * r.bin_share[b], Number(r.bin_mean[b]).c_str());
+      }
+      std::printf("\n");
+    }
   }
   std::printf("\nBetween the engines (Chamfer; relative = symmetric RMS / input bounding-box diagonal)\n\n");
   std::printf(
