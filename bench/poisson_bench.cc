@@ -372,7 +372,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> engines = {"native", "colmap"};
   int threads = 1;
   int repeat = 1;
-  int degree = 1;             // the native engine's B-spline degree (ml-poisson --degree)
+  int degree = 2;             // the native engine's B-spline degree (ml-poisson --degree)
   int solver_iterations = 0;  // ml-poisson --solver_iterations for the native engine (0: its default)
   const char* env_data = std::getenv("MESHLOC_TESTDATA");
   fs::path data = env_data ? env_data : "";

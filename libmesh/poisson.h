@@ -4,8 +4,9 @@
 // from an oriented point cloud, with per-vertex sample density and colors,
 // optionally trimmed by density.
 //
-// Engines: `native` (this library: adaptive octree, degree-1 B-spline
-// finite elements, cascadic multigrid, crack-free extraction; see
+// Engines: `native` (this library: adaptive octree, quadratic (or
+// trilinear) B-spline finite elements, cascadic multigrid, crack-free
+// extraction; see
 // poisson_octree.h, poisson_solver.h, poisson_extract.h) and `colmap` (the
 // packaged `colmap poisson_mesher`, PoissonRecon 8 inside, run as a child
 // process with the same depth / trim / point_weight / color).
@@ -59,10 +60,14 @@ struct PoissonOptions {
   // 12, 40 or 300 at tolerance 1e-7; kitten, building, fused d8 the same).
   int max_solver_iterations = 0;
   double solver_tolerance = 1e-4;
-  // B-spline degree of the native engine's basis: 1 (trilinear, at the
-  // grid corners) or 2 (quadratic, centred on the cells; PoissonRecon's
-  // default, as in colmap's PoissonRecon 8). See poisson_solver.h.
-  int degree = 1;
+  // B-spline degree of the native engine's basis: 2 (quadratic, centred on
+  // the cells; PoissonRecon's default, as in colmap's PoissonRecon 8) or 1
+  // (trilinear, at the grid corners). See poisson_solver.h. Degree 2 is
+  // the default since 2026-12-15: on an MVS cloud (the synthetic fused.ply)
+  // it is closer to the ground truth and to the points at every depth, and
+  // on the noisy sphere at every depth; degree 1 fits the sparse scans
+  // (kitten, building) better and is 10-30 % cheaper (docs/POISSON.md).
+  int degree = 2;
   // 0 = all cores. The native result is the same for any value.
   int num_threads = 0;
   PoissonEngine engine = PoissonEngine::kNative;

@@ -575,6 +575,7 @@ TEST(PoissonTest, QuadraticBasisLowersTheNoiseFreeError) {
   options.depth = 7;
   // Cells of h = 2.2 / 128 = 0.0172 at depth 7.
   const double h = 2.2 / 128;
+  options.degree = 1;
   const ErrorStats linear = VertexErrors(ReconstructPoisson(cloud, options, nullptr), SphereDistance);
   options.degree = 2;
   const Mesh mesh = ReconstructPoisson(cloud, options, nullptr);
