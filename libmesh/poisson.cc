@@ -68,8 +68,10 @@ CornerSplats SplatSamples(const pr::Octree& tree, const pr::Samples& samples, co
     for (int d = 0; d <= leaf; ++d) {
       const auto cell = pr::CellOf(p, d);
       const auto corners = tree.levels[d].NodeCorners(path[d]);
+      double weights[8];
+      pr::CornerWeights(p, cell, d, weights);
       for (int i = 0; i < 8; ++i) {
-        const float w = static_cast<float>(pr::CornerWeight(p, cell, d, i));
+        const float w = static_cast<float>(weights[i]);
         splats.count[d][corners[i]] += w;
         if (colors) {
           const Rgb8& c = (*colors)[s];
@@ -324,8 +326,10 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
         const auto corners = tree.levels[d].NodeCorners(path[d]);
         double count = 0.0;
         Eigen::Vector3d color = Eigen::Vector3d::Zero();
+        double weights[8];
+        pr::CornerWeights(p, cell, d, weights);
         for (int i = 0; i < 8; ++i) {
-          const double w = pr::CornerWeight(p, cell, d, i);
+          const double w = weights[i];
           count += w * splats.count[d][corners[i]];
           if (with_colors) color += w * splats.color[d][corners[i]].cast<double>();
         }

@@ -67,6 +67,9 @@
 // stiffness (which scales with the cell size) is the same at every depth.
 #pragma once
 
+#include <algorithm>
+#include <array>
+#include <cstdint>
 #include <vector>
 
 #include "libmesh/poisson_octree.h"
@@ -134,6 +137,19 @@ Solution SolveScreenedPoisson(const Octree& tree,
 // Trilinear weight of corner i (bits x, y, z) of the cell `cell` at `depth`
 // at the point p.
 double CornerWeight(const Vec3d& p, const std::array<uint32_t, 3>& cell, int depth, int corner);
+// The 8 corners' CornerWeight at once, bit for bit the same (the same
+// products in the same order), with the per-axis factors computed once:
+// called per corner, CornerWeight took 6 % of fused.ply at depth 8 in the
+// per-sample density splat.
+inline void CornerWeights(const Vec3d& p, const std::array<uint32_t, 3>& cell, int depth, double weights[8]) {
+  const double n = static_cast<double>(uint64_t{1} << depth);
+  double t[3][2];
+  for (int a = 0; a < 3; ++a) {
+    t[a][1] = std::clamp(p[a] * n - cell[a], 0.0, 1.0);
+    t[a][0] = 1.0 - t[a][1];
+  }
+  for (int i = 0; i < 8; ++i) weights[i] = 1.0 * t[0][i & 1] * t[1][(i >> 1) & 1] * t[2][(i >> 2) & 1];
+}
 
 // f(p) for p in the unit cube (either degree).
 double EvaluateImplicit(const Octree& tree, const Solution& solution, const Vec3d& p);

@@ -544,6 +544,33 @@ TEST(PoissonTest, BadInputNamesTheSource) {
               AllOf(HasSubstr("dup.ply"), HasSubstr("span no volume")));
 }
 
+// CornerWeights (all 8 corners at once, used by the density splat) gives
+// CornerWeight's values bit for bit, so the density and colours do not
+// change with it: points inside, on the faces of and outside their cell
+// (clamped), at depths 0 to 16.
+TEST(PoissonTest, CornerWeightsMatchCornerWeightExactly) {
+  namespace pr = poisson;
+  std::mt19937 rng(41);
+  std::uniform_real_distribution<double> unit(-0.01, 1.01);
+  std::uniform_int_distribution<int> depth_of(0, pr::kMaxDepth);
+  size_t compared = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const pr::Vec3d p(unit(rng), unit(rng), unit(rng));
+    const int d = depth_of(rng);
+    const auto cell = pr::CellOf(p, d);
+    double weights[8];
+    pr::CornerWeights(p, cell, d, weights);
+    double sum = 0.0;
+    for (int i = 0; i < 8; ++i) {
+      ASSERT_EQ(weights[i], pr::CornerWeight(p, cell, d, i)) << "depth " << d << " corner " << i;
+      sum += weights[i];
+      ++compared;
+    }
+    EXPECT_NEAR(sum, 1.0, 1e-12);
+  }
+  EXPECT_EQ(compared, 16000u);
+}
+
 TEST(PoissonTest, OptionsCheckNamesTheField) {
   PoissonOptions options;
   options.depth = 17;
