@@ -196,7 +196,14 @@ std::vector<double> KernelDensity(const std::vector<Vec3d>& points, const std::v
     const auto c = CellOf(p, k);
     double w[3][3];
     for (int a = 0; a < 3; ++a) QuadraticWeights(std::clamp(p[a] * resolution - c[a], 0.0, 1.0), w[a]);
-    for (int i = 0; i < 27; ++i) b[i] = w[0][i % 3] * w[1][(i / 3) % 3] * w[2][i / 9];
+    // Nested per axis instead of i % 3, i / 3 % 3, i / 9 (the same products
+    // in the same order; the index arithmetic was a tenth of this pass).
+    for (int az = 0, i = 0; az < 3; ++az) {
+      for (int ay = 0; ay < 3; ++ay) {
+        const double wxy[3] = {w[0][0] * w[1][ay], w[0][1] * w[1][ay], w[0][2] * w[1][ay]};
+        for (int ax = 0; ax < 3; ++ax, ++i) b[i] = wxy[ax] * w[2][az];
+      }
+    }
   };
   std::vector<double> weight(cells.size(), 0.0);
   {
