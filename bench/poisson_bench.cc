@@ -167,11 +167,16 @@ std::vector<K::Point_3> SampleSurface(const Surface& s, size_t n, uint64_t seed)
   return out;
 }
 
-Stats DistancesTo(const Surface& s, const std::vector<K::Point_3>& points) {
+// Each point's distance to the surface.
+std::vector<double> PointDistancesTo(const Surface& s, const std::vector<K::Point_3>& points) {
   std::vector<double> d;
   d.reserve(points.size());
   for (const auto& p : points) d.push_back(std::sqrt(s.tree->squared_distance(p)));
-  return Summarize(std::move(d));
+  return d;
+}
+
+Stats DistancesTo(const Surface& s, const std::vector<K::Point_3>& points) {
+  return Summarize(PointDistancesTo(s, points));
 }
 
 // The symmetric Chamfer distance from the two one-sided statistics (equal
@@ -584,14 +589,15 @@ int main(int argc, char** argv) {
             r.to_gt = to_sphere(near);
             r.to_gt_whole = to_sphere(own);
           } else if (gt_surface) {
-            r.to_gt = DistancesTo(*gt_surface, near);
+            const std::vector<double> to_gt = PointDistancesTo(*gt_surface, near);
+            r.to_gt = Summarize(to_gt);
             r.to_gt_whole = DistancesTo(*gt_surface, own);
             double count[kNumNearBins] = {};
             for (size_t i = 0; i < near.size(); ++i) {
               int b = 0;
               while (b + 1 < kNumNearBins && from_data[i] > kNearBins[b] * near_limit) ++b;
               count[b] += 1.0;
-              r.bin_mean[b] += std::sqrt(gt_surface->tree->squared_distance(near[i]));
+              r.bin_mean[b] += to_gt[i];
             }
             for (int b = 0; b < kNumNearBins; ++b) {
               r.bin_share[b] = near.empty() ? 0.0 : count[b] / static_cast<double>(near.size());

@@ -171,8 +171,9 @@ std::vector<double> Prolong(const OctreeLevel& coarse,
 }  // namespace
 
 double CornerWeight(const Vec3d& p, const std::array<uint32_t, 3>& cell, int depth, int corner) {
-  // 2^depth exactly, as ldexp gives it, without the library call (this runs
-  // 8 times per depth per vertex and sample).
+  // 2^depth exactly, as ldexp gives it, without the library call (the
+  // reference definition: the hot loops use CornerWeights, which gives the
+  // same bits).
   const double n = static_cast<double>(uint64_t{1} << depth);
   double w = 1.0;
   for (int a = 0; a < 3; ++a) {
@@ -253,8 +254,10 @@ double EvaluateImplicit(const Octree& tree, const Solution& solution, const Vec3
     }
     return f;
   }
+  double weights[8];
+  CornerWeights(p, cell, d, weights);
   double f = 0.0;
-  for (int i = 0; i < 8; ++i) f += CornerWeight(p, cell, d, i) * solution.values[d][level.NodeCorner(n, i)];
+  for (int i = 0; i < 8; ++i) f += weights[i] * solution.values[d][level.NodeCorner(n, i)];
   return f;
 }
 
@@ -457,7 +460,7 @@ Solution SolveDegree1(const Octree& tree,
         const Vec3d centroid = sum / count;
         const auto cell = NodeCell(level, n);
         std::array<double, 8> phi;
-        for (int i = 0; i < 8; ++i) phi[i] = CornerWeight(centroid, cell, d, i);
+        CornerWeights(centroid, cell, d, phi.data());
         screen_phi.push_back(phi);
         begin = end;
       }

@@ -140,7 +140,8 @@ double CornerWeight(const Vec3d& p, const std::array<uint32_t, 3>& cell, int dep
 // The 8 corners' CornerWeight at once, bit for bit the same (the same
 // products in the same order), with the per-axis factors computed once:
 // called per corner, CornerWeight took 6 % of fused.ply at depth 8 in the
-// per-sample density splat.
+// per-sample density splat. Every per-cell evaluation uses this one;
+// CornerWeight stays as the definition it is tested against.
 inline void CornerWeights(const Vec3d& p, const std::array<uint32_t, 3>& cell, int depth, double weights[8]) {
   const double n = static_cast<double>(uint64_t{1} << depth);
   double t[3][2];
