@@ -30,10 +30,14 @@
 //   poisson_bench [--points N] [--depths 8,10,12] [--threads 1] [--repeat 1] [--data DIR]
 //                 [--work DIR] [--engines native,colmap] [--fused PLY [--gt MESH]]
 //                 [--inputs sphere,kitten.xyz,building.ply,fused] [--samples N] [--degree 1|2]
-//                 [--solver_iterations N]
+//                 [--solver_iterations N] [--trim_offset K]
 // --degree: the native engine's B-spline degree (passed to ml-poisson; use
 // a separate --work folder per degree, the native meshes have one name);
 // --solver_iterations: passed to the native runs (default: ml-poisson's).
+// --trim_offset K: both engines trim their meshes at density depth - K
+// (ml-poisson --trim; COLMAP's defaults, depth 13 and trim 10, are K = 3),
+// so the accuracy is that of the surface a user keeps; by default nothing is
+// trimmed. Use a separate --work folder (the meshes have one name).
 // DIR defaults: $MESHLOC_TESTDATA (CGAL's kitten.xyz and building.ply are
 // used when present) and $TMPDIR/poisson_bench; --fused adds a dataset's
 // dense/fused.ply, --gt its ground-truth mesh (default: <dataset>/gt/scene.ply
@@ -379,6 +383,7 @@ int main(int argc, char** argv) {
   int repeat = 1;
   int degree = 2;             // the native engine's B-spline degree (ml-poisson --degree)
   int solver_iterations = 0;  // ml-poisson --solver_iterations for the native engine (0: its default)
+  int trim_offset = -1;       // trim both engines' meshes at depth - trim_offset (< 0: no trimming)
   const char* env_data = std::getenv("MESHLOC_TESTDATA");
   fs::path data = env_data ? env_data : "";
   const char* tmp = std::getenv("TMPDIR");
@@ -400,6 +405,8 @@ int main(int argc, char** argv) {
       degree = std::stoi(value());
     else if (a == "--solver_iterations")
       solver_iterations = std::stoi(value());
+    else if (a == "--trim_offset")
+      trim_offset = std::stoi(value());
     else if (a == "--repeat")
       repeat = std::max(1, std::stoi(value()));
     else if (a == "--data")
@@ -515,6 +522,9 @@ int main(int argc, char** argv) {
                                           "--color",
                                           "0"};
           if (engine == "native") cmd.insert(cmd.end(), {"--degree", std::to_string(degree)});
+          if (trim_offset >= 0 && depth - trim_offset > 0) {
+            cmd.insert(cmd.end(), {"--trim", std::to_string(depth - trim_offset)});
+          }
           if (engine == "native" && solver_iterations > 0) {
             cmd.insert(cmd.end(), {"--solver_iterations", std::to_string(solver_iterations)});
           }
@@ -632,7 +642,11 @@ int main(int argc, char** argv) {
     }
   }
 
-  std::printf("Cost (wall and CPU s, peak MB: /usr/bin/time -v around ml-poisson; * = read back from --work)\n\n");
+  std::printf("Cost (wall and CPU s, peak MB: /usr/bin/time -v around ml-poisson; * = read back from --work)\n");
+  if (trim_offset >= 0) {
+    std::printf("Both engines' meshes trimmed at density depth - %d (ml-poisson --trim)\n", trim_offset);
+  }
+  std::printf("\n");
   std::printf(
       "| input | depth | engine | wall s | cpu s | peak MB | peak during | vertices | faces | file MB | reached / tree "
       "depth | faces dropped (NaN) | load |\n");
