@@ -43,22 +43,22 @@ class PhaseTimer {
   Clock::time_point start_, phase_start_;
 };
 
-// Per-depth sample statistics splatted trilinearly into the corners of the
-// nodes each sample passes through: the count (for the density) and the
+// Per-depth sample colours splatted trilinearly into the corners of the
+// nodes each sample passes through: the count (the colours' weight) and the
 // colour sums.
 struct CornerSplats {
   std::vector<std::vector<float>> count;
   std::vector<std::vector<Eigen::Vector3f>> color;
 };
 
-CornerSplats SplatSamples(const pr::Octree& tree, const pr::Samples& samples, const std::vector<Rgb8>* colors) {
+CornerSplats SplatColors(const pr::Octree& tree, const pr::Samples& samples, const std::vector<Rgb8>& colors) {
   CornerSplats splats;
   const int max_depth = tree.max_depth;
   splats.count.resize(max_depth + 1);
-  if (colors) splats.color.resize(max_depth + 1);
+  splats.color.resize(max_depth + 1);
   for (int d = 0; d <= max_depth; ++d) {
     splats.count[d].assign(tree.levels[d].corner_keys.size(), 0.0f);
-    if (colors) splats.color[d].assign(tree.levels[d].corner_keys.size(), Eigen::Vector3f::Zero());
+    splats.color[d].assign(tree.levels[d].corner_keys.size(), Eigen::Vector3f::Zero());
   }
   // Serial: a fixed summation order, independent of the thread count.
   std::array<int32_t, pr::kMaxDepth + 1> path;
@@ -72,11 +72,9 @@ CornerSplats SplatSamples(const pr::Octree& tree, const pr::Samples& samples, co
       pr::CornerWeights(p, cell, d, weights);
       for (int i = 0; i < 8; ++i) {
         const float w = static_cast<float>(weights[i]);
+        const Rgb8& c = colors[s];
         splats.count[d][corners[i]] += w;
-        if (colors) {
-          const Rgb8& c = (*colors)[s];
-          splats.color[d][corners[i]] += w * Eigen::Vector3f(c[0], c[1], c[2]);
-        }
+        splats.color[d][corners[i]] += w * Eigen::Vector3f(c[0], c[1], c[2]);
       }
     }
   }
@@ -299,56 +297,61 @@ Mesh ReconstructPoisson(const PointCloud& cloud,
         tree, solution, samples.positions, rep.iso_value, &unit_positions, &result.faces, &extract_report);
     timer.Phase("extract");
 
-    // Density and colours at the vertices.
-    const bool with_colors = cloud.HasColors() && options.color > 0.0;
-    std::vector<Rgb8> used_colors;
-    if (with_colors) {
-      used_colors.resize(ns);
-      for (size_t s = 0; s < ns; ++s) used_colors[s] = cloud.colors[used[s]];
-    }
-    CornerSplats splats = SplatSamples(tree, samples, with_colors ? &used_colors : nullptr);
+    // The vertices in world units, and their density: the depth the
+    // samples around the vertex support, the samples' own estimate
+    // (pr::EstimateDensityDepths) evaluated there, as PoissonRecon's
+    // --density. (Before, the finest depth whose trilinearly splatted count
+    // at the vertex reached samples_per_node: a count over one cell, which
+    // dropped in every small gap of an MVS cloud; at depth 12 on fused.ply
+    // with --trim 9 it cut 1 754 islands and kept less of the sampled
+    // surface than COLMAP, see docs/POISSON.md.)
     const size_t nv = unit_positions.size();
     result.positions.resize(nv);
-    std::vector<float>& density = result.AddVertexScalar("density");
-    density.resize(nv);
-    if (with_colors) result.colors.resize(nv);
-    const double log4_spn = std::log(options.samples_per_node) / std::log(4.0);
-    tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
-      const Vec3d& p = unit_positions[v];
-      result.positions[v] = (origin + side * p).cast<float>();
-      std::array<int32_t, pr::kMaxDepth + 1> path;
-      const int leaf = tree.Descend(p, &path);
-      double best = 0.0;
-      Eigen::Vector3d color_sum = Eigen::Vector3d::Zero();
-      double color_weight = 0.0;
-      for (int d = 0; d <= leaf; ++d) {
-        const auto cell = pr::CellOf(p, d);
-        const auto corners = tree.levels[d].NodeCorners(path[d]);
-        double count = 0.0;
-        Eigen::Vector3d color = Eigen::Vector3d::Zero();
-        double weights[8];
-        pr::CornerWeights(p, cell, d, weights);
-        for (int i = 0; i < 8; ++i) {
-          const double w = weights[i];
-          count += w * splats.count[d][corners[i]];
-          if (with_colors) color += w * splats.color[d][corners[i]].cast<double>();
+    tbb::parallel_for(
+        size_t{0}, nv, [&](size_t v) { result.positions[v] = (origin + side * unit_positions[v]).cast<float>(); });
+    {
+      const std::vector<double> depth =
+          pr::EstimateDensityDepths(samples.positions, max_depth, options.samples_per_node, unit_positions);
+      std::vector<float>& density = result.AddVertexScalar("density");
+      density.resize(nv);
+      for (size_t v = 0; v < nv; ++v) density[v] = static_cast<float>(std::max(0.0, depth[v]));
+    }
+    // Colours: splatted at every depth, blended with weight color^depth.
+    CornerSplats splats;
+    if (cloud.HasColors() && options.color > 0.0) {
+      std::vector<Rgb8> used_colors(ns);
+      for (size_t s = 0; s < ns; ++s) used_colors[s] = cloud.colors[used[s]];
+      splats = SplatColors(tree, samples, used_colors);
+      result.colors.resize(nv);
+      tbb::parallel_for(size_t{0}, nv, [&](size_t v) {
+        const Vec3d& p = unit_positions[v];
+        std::array<int32_t, pr::kMaxDepth + 1> path;
+        const int leaf = tree.Descend(p, &path);
+        Eigen::Vector3d color_sum = Eigen::Vector3d::Zero();
+        double color_weight = 0.0;
+        for (int d = 0; d <= leaf; ++d) {
+          const auto cell = pr::CellOf(p, d);
+          const auto corners = tree.levels[d].NodeCorners(path[d]);
+          double count = 0.0;
+          Eigen::Vector3d color = Eigen::Vector3d::Zero();
+          double weights[8];
+          pr::CornerWeights(p, cell, d, weights);
+          for (int i = 0; i < 8; ++i) {
+            const double w = weights[i];
+            count += w * splats.count[d][corners[i]];
+            color += w * splats.color[d][corners[i]].cast<double>();
+          }
+          if (count > 0.0) {
+            const double pull = std::pow(options.color, d);
+            color_sum += pull * color;
+            color_weight += pull * count;
+          }
         }
-        if (count >= options.samples_per_node) {
-          best = d + std::min(1.0, std::log(count) / std::log(4.0) - log4_spn);
-        }
-        if (with_colors && count > 0.0) {
-          const double pull = std::pow(options.color, d);
-          color_sum += pull * color;
-          color_weight += pull * count;
-        }
-      }
-      density[v] = static_cast<float>(best);
-      if (with_colors) {
         const Eigen::Vector3d c =
             color_weight > 0.0 ? Eigen::Vector3d(color_sum / color_weight) : Eigen::Vector3d::Zero();
         for (int k = 0; k < 3; ++k) result.colors[v][k] = static_cast<uint8_t>(std::clamp(std::lround(c[k]), 0L, 255L));
-      }
-    });
+      });
+    }
     rep.vertices_before_trim = result.NumVertices();
     rep.faces_before_trim = result.NumFaces();
     timer.Phase("attributes");

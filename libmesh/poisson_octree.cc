@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <numeric>
 
 namespace meshloc::mesh::poisson {
 namespace {
@@ -150,24 +151,30 @@ size_t Octree::MemoryBytes() const {
 
 namespace {
 
-// The kernel density W (EstimateSplatDepths) at depth k of the samples
-// `wanted` (sorted indices): the weights of the 27 functions around each
-// wanted sample, from every sample within their supports.
-std::vector<double> KernelDensity(const std::vector<Vec3d>& points, const std::vector<uint32_t>& wanted, int k) {
+// The kernel density W (EstimateSplatDepths) at depth k of the query
+// positions query(wanted[i]) (sorted indices; the queries in Morton order
+// share their cells' lookups): the weights of the 27 functions around each
+// query, from every sample within their supports.
+template <class Query>
+std::vector<double> KernelDensity(const std::vector<Vec3d>& points,
+                                  const Query& query,
+                                  const std::vector<uint32_t>& wanted,
+                                  int k) {
   const size_t n = points.size();
   const double resolution = static_cast<double>(uint64_t{1} << k);
   const int64_t size = int64_t{1} << k;
-  auto cell_key = [&](size_t s) {
-    const auto c = CellOf(points[s], k);
+  auto key_of = [&](const Vec3d& p) {
+    const auto c = CellOf(p, k);
     return MortonEncode(c[0], c[1], c[2]);
   };
+  auto cell_key = [&](size_t s) { return key_of(points[s]); };
   // The functions around the wanted samples (their cells, dilated), and
   // the cells of the samples that reach them (dilated once more). The
   // wanted samples are dense at depth k (EstimateSplatDepths), so these
   // sets stay a few times the wanted samples' cells.
   std::vector<uint64_t> cells;
   cells.reserve(wanted.size());
-  for (uint32_t s : wanted) cells.push_back(cell_key(s));
+  for (uint32_t s : wanted) cells.push_back(key_of(query(s)));
   SortUnique(&cells);
   cells = Dilate(std::move(cells), k);
   const std::vector<uint64_t> near = Dilate(cells, k);
@@ -236,13 +243,14 @@ std::vector<double> KernelDensity(const std::vector<Vec3d>& points, const std::v
     std::array<int32_t, 27> around;
     const size_t end = std::min(wanted.size(), (chunk + 1) * kChunk);
     for (size_t i = chunk * kChunk; i < end; ++i) {
-      const uint64_t key = cell_key(wanted[i]);
+      const Vec3d& p = query(wanted[i]);
+      const uint64_t key = key_of(p);
       if (key != last) {
         last = key;
         neighbours(key, &around);
       }
       double b[27];
-      values(points[wanted[i]], b);
+      values(p, b);
       double sum = 0.0;
       for (int j = 0; j < 27; ++j) {
         if (around[j] >= 0) sum += b[j] * weight[around[j]];
@@ -253,6 +261,58 @@ std::vector<double> KernelDensity(const std::vector<Vec3d>& points, const std::v
   return density;
 }
 
+// D (EstimateSplatDepths) at the query positions query(0 .. num_queries):
+// the kernel level of each query is the finest depth up to the kernel depth
+// whose cell holds at least 4 samples_per_node samples (nested: a cell
+// that does not, has no finer cell that does), then the areal law.
+template <class Query>
+std::vector<double> DensityDepths(
+    const std::vector<Vec3d>& points, int max_depth, double samples_per_node, size_t num_queries, const Query& query) {
+  const size_t n = points.size();
+  const int kd = std::max(0, max_depth - 2);
+  const double log4 = std::log(4.0);
+  // The cells of every depth 1 .. kd holding at least 4 samples_per_node
+  // samples (runs of the Morton order), sorted.
+  std::vector<uint64_t> keys(n);
+  tbb::parallel_for(size_t{0}, n, [&](size_t s) {
+    const auto c = CellOf(points[s], kd);
+    keys[s] = MortonEncode(c[0], c[1], c[2]);
+  });
+  assert(std::is_sorted(keys.begin(), keys.end()));
+  std::vector<std::vector<uint64_t>> dense(kd + 1);
+  for (int k = 1; k <= kd; ++k) {
+    const int shift = 3 * (kd - k);
+    for (size_t begin = 0; begin < n;) {
+      size_t end = begin + 1;
+      while (end < n && (keys[end] >> shift) == (keys[begin] >> shift)) ++end;
+      if (static_cast<double>(end - begin) >= 4.0 * samples_per_node) dense[k].push_back(keys[begin] >> shift);
+      begin = end;
+    }
+  }
+  std::vector<uint64_t>().swap(keys);
+  std::vector<int> level(num_queries, 0);
+  tbb::parallel_for(size_t{0}, num_queries, [&](size_t q) {
+    const auto c = CellOf(query(q), kd);
+    const uint64_t key = MortonEncode(c[0], c[1], c[2]);
+    for (int k = 1; k <= kd; ++k) {
+      if (!std::binary_search(dense[k].begin(), dense[k].end(), key >> (3 * (kd - k)))) break;
+      level[q] = k;
+    }
+  });
+  std::vector<std::vector<uint32_t>> wanted(kd + 1);
+  for (size_t q = 0; q < num_queries; ++q) wanted[level[q]].push_back(static_cast<uint32_t>(q));
+  std::vector<double> depth(num_queries, 0.0);
+  for (int k = 0; k <= kd; ++k) {
+    if (wanted[k].empty()) continue;
+    const std::vector<double> density = KernelDensity(points, query, wanted[k], k);
+    for (size_t i = 0; i < wanted[k].size(); ++i) {
+      const double above = std::log(density[i] / samples_per_node) / log4;
+      depth[wanted[k][i]] = k + (k < kd ? std::min(2.0, above) : above);
+    }
+  }
+  return depth;
+}
+
 }  // namespace
 
 void EstimateSplatDepths(const std::vector<Vec3d>& points,
@@ -261,55 +321,37 @@ void EstimateSplatDepths(const std::vector<Vec3d>& points,
                          std::vector<int>* depths,
                          std::vector<double>* areas) {
   const size_t n = points.size();
-  const int kd = std::max(0, max_depth - 2);
+  const std::vector<double> depth =
+      DensityDepths(points, max_depth, samples_per_node, n, [&](size_t s) -> const Vec3d& { return points[s]; });
   const double log4 = std::log(4.0);
-  std::vector<double> depth(n, 0.0);
-  // The depth k_s at which the kernel is evaluated: the finest depth up to
-  // the kernel depth whose cell (a run of the Morton order) holds at least
-  // 4 samples_per_node samples, so the kernel is only evaluated where the
-  // samples are dense (around sparse samples its cells would be 27 per
-  // sample); then D = k_s + log4(W / samples_per_node), the areal law (a
-  // cell a depth finer holds a quarter of the samples) carrying the
-  // smooth estimate to the depth where a cell holds samples_per_node; below
-  // the kernel depth at most k_s + 2 (the cells at k_s + 1 hold fewer than 4 samples_per_node,
-  // so by the same law those at k_s + 2 fewer than samples_per_node): an
-  // outlier whose coarse cell also holds a surface gets the surface's
-  // density in the kernel there, not its depth.
-  std::vector<uint64_t> keys(n);
-  tbb::parallel_for(size_t{0}, n, [&](size_t s) {
-    const auto c = CellOf(points[s], kd);
-    keys[s] = MortonEncode(c[0], c[1], c[2]);
-  });
-  std::vector<int> level(n, 0);
-  for (int k = 1; k <= kd; ++k) {
-    const int shift = 3 * (kd - k);
-    for (size_t begin = 0; begin < n;) {
-      size_t end = begin + 1;
-      while (end < n && (keys[end] >> shift) == (keys[begin] >> shift)) ++end;
-      if (static_cast<double>(end - begin) >= 4.0 * samples_per_node) {
-        std::fill(
-            level.begin() + static_cast<std::ptrdiff_t>(begin), level.begin() + static_cast<std::ptrdiff_t>(end), k);
-      }
-      begin = end;
-    }
-  }
-  std::vector<uint64_t>().swap(keys);
-  std::vector<std::vector<uint32_t>> wanted(kd + 1);
-  for (size_t s = 0; s < n; ++s) wanted[level[s]].push_back(static_cast<uint32_t>(s));
-  for (int k = 0; k <= kd; ++k) {
-    if (wanted[k].empty()) continue;
-    const std::vector<double> density = KernelDensity(points, wanted[k], k);
-    for (size_t i = 0; i < wanted[k].size(); ++i) {
-      const double above = std::log(density[i] / samples_per_node) / log4;
-      depth[wanted[k][i]] = k + (k < kd ? std::min(2.0, above) : above);
-    }
-  }
   depths->resize(n);
   areas->resize(n);
   for (size_t s = 0; s < n; ++s) {
     (*areas)[s] = std::exp(-depth[s] * log4) / samples_per_node;
     (*depths)[s] = static_cast<int>(std::ceil(std::clamp(depth[s], 0.0, static_cast<double>(max_depth))));
   }
+}
+
+std::vector<double> EstimateDensityDepths(const std::vector<Vec3d>& points,
+                                          int max_depth,
+                                          double samples_per_node,
+                                          const std::vector<Vec3d>& queries) {
+  // In the Morton order of their finest cells, so that the kernel's
+  // neighbour lookups are shared along runs of one cell.
+  std::vector<uint64_t> keys(queries.size());
+  tbb::parallel_for(size_t{0}, queries.size(), [&](size_t q) {
+    const auto c = CellOf(queries[q], max_depth);
+    keys[q] = MortonEncode(c[0], c[1], c[2]);
+  });
+  std::vector<uint32_t> order(queries.size());
+  std::iota(order.begin(), order.end(), 0u);
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
+  std::vector<uint64_t>().swap(keys);
+  const std::vector<double> sorted = DensityDepths(
+      points, max_depth, samples_per_node, queries.size(), [&](size_t i) -> const Vec3d& { return queries[order[i]]; });
+  std::vector<double> depth(queries.size());
+  for (size_t i = 0; i < order.size(); ++i) depth[order[i]] = sorted[i];
+  return depth;
 }
 
 Octree BuildOctree(const std::vector<Vec3d>& points,

@@ -264,6 +264,17 @@ void EstimateSplatDepths(const std::vector<Vec3d>& points,
                          std::vector<int>* depths,
                          std::vector<double>* areas);
 
+// The same estimate D at arbitrary positions (any order; e.g. the mesh's
+// vertices): the depth the samples around each query support, from the
+// same kernel, levels and law as the samples' own, so a vertex on a
+// sampled surface gets its samples' depth and a vertex of surface drawn
+// across a hole a shallower one (PoissonRecon's --density is this estimate
+// at the vertex). Unclamped (it may exceed max_depth). `points` as above.
+std::vector<double> EstimateDensityDepths(const std::vector<Vec3d>& points,
+                                          int max_depth,
+                                          double samples_per_node,
+                                          const std::vector<Vec3d>& queries);
+
 // Cell coordinates of `p` at `depth`, clamped to the grid. Inline, with the
 // grid size as an exact power of two instead of ldexp (it was 10 % of the
 // reconstruction's time at depth 8 on 1 M points, called per sample and

@@ -158,6 +158,40 @@ TEST(PoissonOctreeTest, SplatDepthFollowsTheSampleDensity) {
   for (size_t s = 0; s < points.size(); ++s) EXPECT_LE(depths[s], 9) << "sample " << s;
 }
 
+// The density at arbitrary positions is the samples' own estimate: at the
+// samples themselves (queried in reverse order) it is their D exactly, and
+// on the plane between the samples it is the plane's 8.66 (the derivation
+// above). Off the plane the kernel is read where the query's cell holds
+// samples: one depth-7 cell off, its depth-7 cell holds none, so the
+// kernel depth is 6 and D at most 6 + 2; two cells off, at most 5 + 2;
+// beside the patch only its depth-1 cell holds samples: at most 3.
+TEST(PoissonOctreeTest, DensityAtAnyPointIsTheSamplesEstimate) {
+  double rho = 0.0;
+  const std::vector<pr::Vec3d> points = SampledPlane(&rho);
+  std::vector<int> depths;
+  std::vector<double> areas;
+  pr::EstimateSplatDepths(points, 11, 1.5, &depths, &areas);
+  const std::vector<pr::Vec3d> reversed(points.rbegin(), points.rend());
+  const std::vector<double> at_samples = pr::EstimateDensityDepths(points, 11, 1.5, reversed);
+  ASSERT_EQ(at_samples.size(), points.size());
+  for (size_t s = 0; s < points.size(); ++s) {
+    const double depth = -std::log(areas[s] * 1.5) / std::log(4.0);
+    EXPECT_NEAR(at_samples[points.size() - 1 - s], depth, 1e-12) << "sample " << s;
+  }
+  const double z = 0.5 + 0.5 / 256.0;
+  const std::vector<pr::Vec3d> queries = {{0.5 + 0.3 / 512.0, 0.5 + 0.7 / 512.0, z},
+                                          {0.5, 0.5, z + 1.0 / 128.0},
+                                          {0.5, 0.5, z + 2.0 / 128.0},
+                                          {0.9, 0.9, z}};
+  const std::vector<double> d = pr::EstimateDensityDepths(points, 11, 1.5, queries);
+  EXPECT_NEAR(d[0], 8.66, 0.02);
+  EXPECT_LE(d[1], 8.0 + 1e-12);
+  EXPECT_GT(d[1], 7.0);
+  EXPECT_LE(d[2], 7.0 + 1e-12);
+  EXPECT_GT(d[2], 6.0);
+  EXPECT_LE(d[3], 3.0 + 1e-12);
+}
+
 // Where the samples are sparser than the kernel depth's cells, their depth
 // does not depend on the requested depth, so a deeper --depth does not
 // refine a sparse scan further. Where they are denser, the depth is
