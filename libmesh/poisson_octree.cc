@@ -154,20 +154,25 @@ namespace {
 // The kernel density W (EstimateSplatDepths) at depth k of the query
 // positions query(wanted[i]) (sorted indices; the queries in Morton order
 // share their cells' lookups): the weights of the 27 functions around each
-// query, from every sample within their supports.
+// query, from every sample within their supports. point_keys: the points'
+// cells at depth key_depth >= k (their depth-k cells by a shift, instead of
+// a CellOf per point and depth).
 template <class Query>
 std::vector<double> KernelDensity(const std::vector<Vec3d>& points,
+                                  const std::vector<uint64_t>& point_keys,
+                                  int key_depth,
                                   const Query& query,
                                   const std::vector<uint32_t>& wanted,
                                   int k) {
   const size_t n = points.size();
+  const int key_shift = 3 * (key_depth - k);
   const double resolution = static_cast<double>(uint64_t{1} << k);
   const int64_t size = int64_t{1} << k;
   auto key_of = [&](const Vec3d& p) {
     const auto c = CellOf(p, k);
     return MortonEncode(c[0], c[1], c[2]);
   };
-  auto cell_key = [&](size_t s) { return key_of(points[s]); };
+  auto cell_key = [&](size_t s) { return point_keys[s] >> key_shift; };
   // The functions around the wanted samples (their cells, dilated), and
   // the cells of the samples that reach them (dilated once more). The
   // wanted samples are dense at depth k (EstimateSplatDepths), so these
@@ -261,50 +266,73 @@ std::vector<double> KernelDensity(const std::vector<Vec3d>& points,
   return density;
 }
 
-// D (EstimateSplatDepths) at the query positions query(0 .. num_queries):
-// the kernel level of each query is the finest depth up to the kernel depth
-// whose cell holds at least 4 samples_per_node samples (nested: a cell
-// that does not, has no finer cell that does), then the areal law.
+// D (EstimateSplatDepths) at the query positions query(0 .. num_queries),
+// in the Morton order of their cells (queries_are_points: the queries are
+// the points themselves): the kernel level of each query is the finest
+// depth up to the kernel depth whose cell holds at least 4
+// samples_per_node samples (nested: a cell that does not, has no finer
+// cell that does), then the areal law.
 template <class Query>
-std::vector<double> DensityDepths(
-    const std::vector<Vec3d>& points, int max_depth, double samples_per_node, size_t num_queries, const Query& query) {
+std::vector<double> DensityDepths(const std::vector<Vec3d>& points,
+                                  int max_depth,
+                                  double samples_per_node,
+                                  size_t num_queries,
+                                  const Query& query,
+                                  bool queries_are_points) {
   const size_t n = points.size();
   const int kd = std::max(0, max_depth - 2);
   const double log4 = std::log(4.0);
   // The cells of every depth 1 .. kd holding at least 4 samples_per_node
-  // samples (runs of the Morton order), sorted.
+  // samples: runs of the Morton order (a point's level is its run's). The
+  // keys also give the kernel the points' cells at every depth <= kd.
   std::vector<uint64_t> keys(n);
   tbb::parallel_for(size_t{0}, n, [&](size_t s) {
     const auto c = CellOf(points[s], kd);
     keys[s] = MortonEncode(c[0], c[1], c[2]);
   });
   assert(std::is_sorted(keys.begin(), keys.end()));
+  std::vector<int> level(num_queries, 0);
   std::vector<std::vector<uint64_t>> dense(kd + 1);
   for (int k = 1; k <= kd; ++k) {
     const int shift = 3 * (kd - k);
     for (size_t begin = 0; begin < n;) {
       size_t end = begin + 1;
       while (end < n && (keys[end] >> shift) == (keys[begin] >> shift)) ++end;
-      if (static_cast<double>(end - begin) >= 4.0 * samples_per_node) dense[k].push_back(keys[begin] >> shift);
+      if (static_cast<double>(end - begin) >= 4.0 * samples_per_node) {
+        if (queries_are_points) {
+          std::fill(
+              level.begin() + static_cast<std::ptrdiff_t>(begin), level.begin() + static_cast<std::ptrdiff_t>(end), k);
+        } else {
+          dense[k].push_back(keys[begin] >> shift);
+        }
+      }
       begin = end;
     }
   }
-  std::vector<uint64_t>().swap(keys);
-  std::vector<int> level(num_queries, 0);
-  tbb::parallel_for(size_t{0}, num_queries, [&](size_t q) {
-    const auto c = CellOf(query(q), kd);
-    const uint64_t key = MortonEncode(c[0], c[1], c[2]);
+  if (!queries_are_points) {
+    // Each depth's dense cells walked once beside the sorted queries.
+    std::vector<uint64_t> query_keys(num_queries);
+    tbb::parallel_for(size_t{0}, num_queries, [&](size_t q) {
+      const auto c = CellOf(query(q), kd);
+      query_keys[q] = MortonEncode(c[0], c[1], c[2]);
+    });
+    assert(std::is_sorted(query_keys.begin(), query_keys.end()));
     for (int k = 1; k <= kd; ++k) {
-      if (!std::binary_search(dense[k].begin(), dense[k].end(), key >> (3 * (kd - k)))) break;
-      level[q] = k;
+      const int shift = 3 * (kd - k);
+      size_t j = 0;
+      for (size_t q = 0; q < num_queries; ++q) {
+        const uint64_t key = query_keys[q] >> shift;
+        while (j < dense[k].size() && dense[k][j] < key) ++j;
+        if (j < dense[k].size() && dense[k][j] == key) level[q] = k;
+      }
     }
-  });
+  }
   std::vector<std::vector<uint32_t>> wanted(kd + 1);
   for (size_t q = 0; q < num_queries; ++q) wanted[level[q]].push_back(static_cast<uint32_t>(q));
   std::vector<double> depth(num_queries, 0.0);
   for (int k = 0; k <= kd; ++k) {
     if (wanted[k].empty()) continue;
-    const std::vector<double> density = KernelDensity(points, query, wanted[k], k);
+    const std::vector<double> density = KernelDensity(points, keys, kd, query, wanted[k], k);
     for (size_t i = 0; i < wanted[k].size(); ++i) {
       const double above = std::log(density[i] / samples_per_node) / log4;
       depth[wanted[k][i]] = k + (k < kd ? std::min(2.0, above) : above);
@@ -321,8 +349,8 @@ void EstimateSplatDepths(const std::vector<Vec3d>& points,
                          std::vector<int>* depths,
                          std::vector<double>* areas) {
   const size_t n = points.size();
-  const std::vector<double> depth =
-      DensityDepths(points, max_depth, samples_per_node, n, [&](size_t s) -> const Vec3d& { return points[s]; });
+  const std::vector<double> depth = DensityDepths(
+      points, max_depth, samples_per_node, n, [&](size_t s) -> const Vec3d& { return points[s]; }, true);
   const double log4 = std::log(4.0);
   depths->resize(n);
   areas->resize(n);
@@ -348,7 +376,12 @@ std::vector<double> EstimateDensityDepths(const std::vector<Vec3d>& points,
   std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
   std::vector<uint64_t>().swap(keys);
   const std::vector<double> sorted = DensityDepths(
-      points, max_depth, samples_per_node, queries.size(), [&](size_t i) -> const Vec3d& { return queries[order[i]]; });
+      points,
+      max_depth,
+      samples_per_node,
+      queries.size(),
+      [&](size_t i) -> const Vec3d& { return queries[order[i]]; },
+      false);
   std::vector<double> depth(queries.size());
   for (size_t i = 0; i < order.size(); ++i) depth[order[i]] = sorted[i];
   return depth;
