@@ -268,10 +268,17 @@ std::vector<double> KernelDensity(const std::vector<Vec3d>& points,
 
 // D (EstimateSplatDepths) at the query positions query(0 .. num_queries),
 // in the Morton order of their cells (queries_are_points: the queries are
-// the points themselves): the kernel level of each query is the finest
+// the points themselves): the kernel level k of each query is the finest
 // depth up to the kernel depth whose cell holds at least 4
 // samples_per_node samples (nested: a cell that does not, has no finer
-// cell that does), then the areal law.
+// cell that does), so the kernel is only evaluated where the samples are
+// dense (around sparse ones its cells would be 27 per query); then D = k +
+// log4(W / samples_per_node), the areal law carrying the smooth estimate to
+// the depth where a cell holds samples_per_node, at most k + 2 below the
+// kernel depth (the cells at k + 1 hold fewer than 4 samples_per_node, so
+// by the same law those at k + 2 fewer than samples_per_node): an outlier
+// whose coarse cell also holds a surface gets the surface's density in the
+// kernel there, not its depth.
 template <class Query>
 std::vector<double> DensityDepths(const std::vector<Vec3d>& points,
                                   int max_depth,
