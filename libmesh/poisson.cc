@@ -64,6 +64,7 @@ CornerSplats SplatColors(const pr::Octree& tree, const pr::Samples& samples, con
   std::array<int32_t, pr::kMaxDepth + 1> path;
   for (size_t s = 0; s < samples.positions.size(); ++s) {
     const Vec3d& p = samples.positions[s];
+    const Eigen::Vector3f color(colors[s][0], colors[s][1], colors[s][2]);
     const int leaf = tree.Descend(p, &path);
     for (int d = 0; d <= leaf; ++d) {
       const auto cell = pr::CellOf(p, d);
@@ -72,9 +73,8 @@ CornerSplats SplatColors(const pr::Octree& tree, const pr::Samples& samples, con
       pr::CornerWeights(p, cell, d, weights);
       for (int i = 0; i < 8; ++i) {
         const float w = static_cast<float>(weights[i]);
-        const Rgb8& c = colors[s];
         splats.count[d][corners[i]] += w;
-        splats.color[d][corners[i]] += w * Eigen::Vector3f(c[0], c[1], c[2]);
+        splats.color[d][corners[i]] += w * color;
       }
     }
   }
