@@ -269,16 +269,24 @@ std::vector<double> KernelDensity(const std::vector<Vec3d>& points,
 // D (EstimateSplatDepths) at the query positions query(0 .. num_queries),
 // in the Morton order of their cells (queries_are_points: the queries are
 // the points themselves): the kernel level k of each query is the finest
-// depth up to the kernel depth whose cell holds at least 4
-// samples_per_node samples (nested: a cell that does not, has no finer
-// cell that does), so the kernel is only evaluated where the samples are
-// dense (around sparse ones its cells would be 27 per query); then D = k +
-// log4(W / samples_per_node), the areal law carrying the smooth estimate to
-// the depth where a cell holds samples_per_node, at most k + 2 below the
-// kernel depth (the cells at k + 1 hold fewer than 4 samples_per_node, so
-// by the same law those at k + 2 fewer than samples_per_node): an outlier
-// whose coarse cell also holds a surface gets the surface's density in the
-// kernel there, not its depth.
+// depth up to the kernel depth at which the query's cell holds samples and
+// the 27 cells around it hold at least 36 samples_per_node, as many as a
+// plane through them whose 9 cells each hold 4 samples_per_node. So the
+// kernel is only evaluated where the samples are dense (around sparse ones
+// its cells would be 27 per query). The test reads the cells around the
+// query, not its own cell alone: a surface that clips only a corner of a
+// cell leaves few samples in it, and with the cell's own count (>= 4
+// samples_per_node, the rule before) those samples fell to a coarse level
+// and, capped at k + 2 below, to a far too shallow depth: on the noisy
+// 300 k sphere at depth 8, 2 % of the samples got 3 to 63 times the mean
+// area (depth 5 instead of 8.3), which screened and splatted them far too
+// strongly. Then D = k + log4(W / samples_per_node), the areal law
+// carrying the smooth estimate to the depth where a cell holds
+// samples_per_node, at most k + 2 below the kernel depth (around the cell
+// at k + 1 fewer than 36 samples_per_node, about 4 per cell of the surface,
+// so by the same law fewer than samples_per_node per cell at k + 2): an
+// outlier whose coarse cell also holds a surface gets the surface's density
+// in the kernel there, not its depth.
 template <class Query>
 std::vector<double> DensityDepths(const std::vector<Vec3d>& points,
                                   int max_depth,
@@ -289,50 +297,71 @@ std::vector<double> DensityDepths(const std::vector<Vec3d>& points,
   const size_t n = points.size();
   const int kd = std::max(0, max_depth - 2);
   const double log4 = std::log(4.0);
-  // The cells of every depth 1 .. kd holding at least 4 samples_per_node
-  // samples: runs of the Morton order (a point's level is its run's). The
-  // keys also give the kernel the points' cells at every depth <= kd.
+  // The points' cells at the kernel depth: by a shift their cells at every
+  // depth <= kd (runs of the Morton order), for the levels and the kernel.
   std::vector<uint64_t> keys(n);
   tbb::parallel_for(size_t{0}, n, [&](size_t s) {
     const auto c = CellOf(points[s], kd);
     keys[s] = MortonEncode(c[0], c[1], c[2]);
   });
   assert(std::is_sorted(keys.begin(), keys.end()));
-  std::vector<int> level(num_queries, 0);
-  std::vector<std::vector<uint64_t>> dense(kd + 1);
-  for (int k = 1; k <= kd; ++k) {
-    const int shift = 3 * (kd - k);
-    for (size_t begin = 0; begin < n;) {
-      size_t end = begin + 1;
-      while (end < n && (keys[end] >> shift) == (keys[begin] >> shift)) ++end;
-      if (static_cast<double>(end - begin) >= 4.0 * samples_per_node) {
-        if (queries_are_points) {
-          std::fill(
-              level.begin() + static_cast<std::ptrdiff_t>(begin), level.begin() + static_cast<std::ptrdiff_t>(end), k);
-        } else {
-          dense[k].push_back(keys[begin] >> shift);
-        }
-      }
-      begin = end;
-    }
-  }
+  // The kernel level k of every query: the finest depth <= kd at which
+  // the query's cell holds samples and the 27 cells around it hold at
+  // least 36 samples_per_node, what a plane through them gives when each
+  // of its 9 cells holds 4 samples_per_node (nested: a cell's 27 contain
+  // those of either child, so each depth overwrites the coarser levels).
+  std::vector<uint64_t> query_keys;
   if (!queries_are_points) {
-    // Each depth's dense cells walked once beside the sorted queries.
-    std::vector<uint64_t> query_keys(num_queries);
+    query_keys.resize(num_queries);
     tbb::parallel_for(size_t{0}, num_queries, [&](size_t q) {
       const auto c = CellOf(query(q), kd);
       query_keys[q] = MortonEncode(c[0], c[1], c[2]);
     });
     assert(std::is_sorted(query_keys.begin(), query_keys.end()));
-    for (int k = 1; k <= kd; ++k) {
-      const int shift = 3 * (kd - k);
-      size_t j = 0;
-      for (size_t q = 0; q < num_queries; ++q) {
-        const uint64_t key = query_keys[q] >> shift;
-        while (j < dense[k].size() && dense[k][j] < key) ++j;
-        if (j < dense[k].size() && dense[k][j] == key) level[q] = k;
-      }
+  }
+  const std::vector<uint64_t>& at_queries = queries_are_points ? keys : query_keys;
+  std::vector<int> level(num_queries, 0);
+  for (int k = 1; k <= kd; ++k) {
+    const int shift = 3 * (kd - k);
+    const int64_t size = int64_t{1} << k;
+    // The points' cells at depth k with their counts, and the queries'
+    // cells (runs of both orders) with the first query of each.
+    std::vector<uint64_t> cells;
+    std::vector<uint32_t> counts;
+    for (size_t begin = 0; begin < n;) {
+      size_t end = begin + 1;
+      while (end < n && (keys[end] >> shift) == (keys[begin] >> shift)) ++end;
+      cells.push_back(keys[begin] >> shift);
+      counts.push_back(static_cast<uint32_t>(end - begin));
+      begin = end;
     }
+    std::vector<size_t> runs;
+    for (size_t q = 0; q < num_queries; ++q) {
+      if (q == 0 || (at_queries[q] >> shift) != (at_queries[q - 1] >> shift)) runs.push_back(q);
+    }
+    runs.push_back(num_queries);
+    SortedKeyIndex index;
+    index.Build(cells, 3 * k);
+    tbb::parallel_for(size_t{0}, runs.size() - 1, [&](size_t r) {
+      uint32_t c[3];
+      MortonDecode(at_queries[runs[r]] >> shift, &c[0], &c[1], &c[2]);
+      uint64_t around = 0;
+      bool own = false;
+      for (int i = 0; i < 27; ++i) {
+        const int64_t q[3] = {int64_t{c[0]} + i % 3 - 1, int64_t{c[1]} + (i / 3) % 3 - 1, int64_t{c[2]} + i / 9 - 1};
+        if (q[0] < 0 || q[1] < 0 || q[2] < 0 || q[0] >= size || q[1] >= size || q[2] >= size) continue;
+        const int32_t j = index.Find(
+            cells, MortonEncode(static_cast<uint32_t>(q[0]), static_cast<uint32_t>(q[1]), static_cast<uint32_t>(q[2])));
+        if (j < 0) continue;
+        around += counts[j];
+        own = own || i == 13;
+      }
+      if (own && static_cast<double>(around) >= 36.0 * samples_per_node) {
+        std::fill(level.begin() + static_cast<std::ptrdiff_t>(runs[r]),
+                  level.begin() + static_cast<std::ptrdiff_t>(runs[r + 1]),
+                  k);
+      }
+    });
   }
   std::vector<std::vector<uint32_t>> wanted(kd + 1);
   for (size_t q = 0; q < num_queries; ++q) wanted[level[q]].push_back(static_cast<uint32_t>(q));

@@ -241,11 +241,15 @@ inline void QuadraticWeights(double t, double w[3]) {
 // the surface around p_s (19/32 = sum_a b_a(1/2)^2: what a plane through
 // the cells' centres gives per sample in a cell; the in-plane axes
 // integrate to 1). The kernel is evaluated at k_s, the finest depth up to
-// the kernel depth kd = max_depth - 2 (PoissonRecon's default) whose cell
-// holds at least 4 samples_per_node samples, and the sample's depth D_s
-// (where a cell holds samples_per_node) follows by the areal law, D = k_s
-// + log4(W / samples_per_node), at most k_s + 2 below the kernel depth
-// (the cells at k_s + 1 hold fewer than 4 samples_per_node). Below the kernel depth D does not
+// the kernel depth kd = max_depth - 2 (PoissonRecon's default) at which
+// the 27 cells around the sample's hold at least 36 samples_per_node
+// samples (a plane through them with 4 samples_per_node in each of its 9
+// cells; the cells around, not the sample's own, so that a surface
+// clipping a cell's corner is not taken for a sparse one), and the
+// sample's depth D_s (where a cell holds samples_per_node) follows by the
+// areal law, D = k_s + log4(W / samples_per_node), at most k_s + 2 below
+// the kernel depth (the surface around the sample at k_s + 1 holds fewer
+// than about 4 samples_per_node per cell). Below the kernel depth D does not
 // depend on the requested depth, so a deeper --depth does not refine a
 // sparse scan further. PoissonRecon walks from kd to coarser depths
 // instead (the same rule); evaluating the kernel where the samples are

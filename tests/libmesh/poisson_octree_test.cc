@@ -158,13 +158,50 @@ TEST(PoissonOctreeTest, SplatDepthFollowsTheSampleDensity) {
   for (size_t s = 0; s < points.size(); ++s) EXPECT_LE(depths[s], 9) << "sample " << s;
 }
 
+// Evenly spread samples get one depth wherever the surface crosses the
+// cells. 100 k samples on a sphere of radius 0.4: rho = 49.7 k per unit
+// area, D = log4(rho / 1.5) = 7.51 at depth 8 (kernel depth 6, about 12
+// samples per cell of the surface). A surface that clips only a corner of a
+// cell leaves few samples in it: when the level was the finest whose own
+// cell held 4 samples_per_node, 8.8 % of these samples got a depth other
+// than 8, the lowest D 5.0 (areas up to 31 times the median). Now all get
+// depth 8 and D 7.13 to 7.76: what is left is the kernel's own aliasing
+// (where the sphere crosses the cells).
+TEST(PoissonOctreeTest, SplatDepthIsEvenOnAnEvenlySampledSphere) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  std::vector<pr::Vec3d> points;
+  for (int i = 0; i < 100000; ++i) {
+    const pr::Vec3d v(gauss(rng), gauss(rng), gauss(rng));
+    points.push_back(pr::Vec3d(0.5, 0.5, 0.5) + 0.4 * v.normalized());
+  }
+  std::sort(points.begin(), points.end(), [](const pr::Vec3d& a, const pr::Vec3d& b) {
+    const auto ca = pr::CellOf(a, 16), cb = pr::CellOf(b, 16);
+    return pr::MortonEncode(ca[0], ca[1], ca[2]) < pr::MortonEncode(cb[0], cb[1], cb[2]);
+  });
+  std::vector<int> depths;
+  std::vector<double> areas;
+  pr::EstimateSplatDepths(points, 8, 1.5, &depths, &areas);
+  const double expected = std::log(100000.0 / (4.0 * M_PI * 0.16) / 1.5) / std::log(4.0);
+  double lowest = 1e9, highest = -1e9;
+  for (size_t s = 0; s < points.size(); ++s) {
+    const double depth = -std::log(areas[s] * 1.5) / std::log(4.0);
+    lowest = std::min(lowest, depth);
+    highest = std::max(highest, depth);
+    EXPECT_EQ(depths[s], 8) << "sample " << s;
+  }
+  EXPECT_GT(lowest, expected - 0.5);
+  EXPECT_LT(highest, expected + 0.5);
+}
+
 // The density at arbitrary positions is the samples' own estimate: at the
 // samples themselves (queried in reverse order) it is their D exactly, and
 // on the plane between the samples it is the plane's 8.66 (the derivation
 // above). Off the plane the kernel is read where the query's cell holds
 // samples: one depth-7 cell off, its depth-7 cell holds none, so the
 // kernel depth is 6 and D at most 6 + 2; two cells off, at most 5 + 2;
-// beside the patch only its depth-1 cell holds samples: at most 3.
+// beside the patch, at (0.9, 0.9), its depth-2 cell holds one sample (the
+// patch's corner, (0.75, 0.75)) and its depth-3 cell none: at most 2 + 2.
 TEST(PoissonOctreeTest, DensityAtAnyPointIsTheSamplesEstimate) {
   double rho = 0.0;
   const std::vector<pr::Vec3d> points = SampledPlane(&rho);
@@ -189,7 +226,7 @@ TEST(PoissonOctreeTest, DensityAtAnyPointIsTheSamplesEstimate) {
   EXPECT_GT(d[1], 7.0);
   EXPECT_LE(d[2], 7.0 + 1e-12);
   EXPECT_GT(d[2], 6.0);
-  EXPECT_LE(d[3], 3.0 + 1e-12);
+  EXPECT_LE(d[3], 4.0 + 1e-12);
 }
 
 // Where the samples are sparser than the kernel depth's cells, their depth
