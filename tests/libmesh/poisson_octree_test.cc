@@ -131,10 +131,11 @@ std::vector<pr::Vec3d> SampledPlane(double* rho) {
 
 // The splat depth is where a cell of the surface holds samples_per_node
 // samples: log4(rho / 1.5) = 8.71 on the plane. A depth-8 cell holds 4
-// samples (fewer than 4 x 1.5), a depth-7 one 16, so the kernel is
-// evaluated at depth 7, where the plane lies a quarter cell above the
-// cells' borders: W_7 = 16 x 0.553 / (19/32) = 14.9, D = 7 + log4(14.9 /
-// 1.5) = 8.66. Each sample stands for about 1 / rho of the surface.
+// samples, so the 27 cells around one hold 36 (fewer than 36 x 1.5); at
+// depth 7 they hold 9 x 16 = 144, so the kernel is evaluated at depth 7,
+// where the plane lies a quarter cell above the cells' borders: W_7 = 16 x
+// 0.553 / (19/32) = 14.9, D = 7 + log4(14.9 / 1.5) = 8.66. Each sample
+// stands for about 1 / rho of the surface.
 TEST(PoissonOctreeTest, SplatDepthFollowsTheSampleDensity) {
   double rho = 0.0;
   const std::vector<pr::Vec3d> points = SampledPlane(&rho);
