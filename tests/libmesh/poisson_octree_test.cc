@@ -112,7 +112,15 @@ TEST(PoissonOctreeTest, CompactTablesMatchTheirDefinitions) {
   }
 }
 
-}  // namespace
+// In Morton order of their depth-16 cells, as ReconstructPoisson passes
+// the samples.
+void SortInMortonOrder(std::vector<pr::Vec3d>* points) {
+  std::sort(points->begin(), points->end(), [](const pr::Vec3d& a, const pr::Vec3d& b) {
+    const auto ca = pr::CellOf(a, 16), cb = pr::CellOf(b, 16);
+    return pr::MortonEncode(ca[0], ca[1], ca[2]) < pr::MortonEncode(cb[0], cb[1], cb[2]);
+  });
+}
+
 // A plane sampled on a regular grid of spacing 1/512 (rho = 512^2 samples
 // per unit area), at the centres of the depth-8 cells (on the borders of
 // the depth-9 ones), in Morton order as ReconstructPoisson passes them.
@@ -121,10 +129,7 @@ std::vector<pr::Vec3d> SampledPlane(double* rho) {
   for (int i = 0; i <= 256; ++i) {
     for (int j = 0; j <= 256; ++j) points.emplace_back(0.25 + i / 512.0, 0.25 + j / 512.0, 0.5 + 0.5 / 256.0);
   }
-  std::sort(points.begin(), points.end(), [](const pr::Vec3d& a, const pr::Vec3d& b) {
-    const auto ca = pr::CellOf(a, 16), cb = pr::CellOf(b, 16);
-    return pr::MortonEncode(ca[0], ca[1], ca[2]) < pr::MortonEncode(cb[0], cb[1], cb[2]);
-  });
+  SortInMortonOrder(&points);
   *rho = 512.0 * 512.0;
   return points;
 }
@@ -176,10 +181,7 @@ TEST(PoissonOctreeTest, SplatDepthIsEvenOnAnEvenlySampledSphere) {
     const pr::Vec3d v(gauss(rng), gauss(rng), gauss(rng));
     points.push_back(pr::Vec3d(0.5, 0.5, 0.5) + 0.4 * v.normalized());
   }
-  std::sort(points.begin(), points.end(), [](const pr::Vec3d& a, const pr::Vec3d& b) {
-    const auto ca = pr::CellOf(a, 16), cb = pr::CellOf(b, 16);
-    return pr::MortonEncode(ca[0], ca[1], ca[2]) < pr::MortonEncode(cb[0], cb[1], cb[2]);
-  });
+  SortInMortonOrder(&points);
   std::vector<int> depths;
   std::vector<double> areas;
   pr::EstimateSplatDepths(points, 8, 1.5, &depths, &areas);
@@ -270,4 +272,5 @@ TEST(PoissonOctreeTest, SplatDepthOfSparseSamplesIgnoresTheRequestedDepth) {
   EXPECT_EQ(depths11[outlier], depths14[outlier]);
 }
 
+}  // namespace
 }  // namespace meshloc::mesh
