@@ -29,6 +29,19 @@ double DeterministicSum(size_t n, const F& term) {
   return total;
 }
 
+// Subtracts from values[m] their mean weighted by weights[m] (summed as
+// DeterministicSum does). The screening's level t is free (see the energy
+// in poisson_solver.h): minimizing over it leaves the weighted variance of
+// f at the screened centroids, so the screening term of the depth's system
+// applies to f minus its weighted mean there, for the coarser solution on
+// the right-hand side and for every search direction alike.
+void SubtractWeightedMean(const std::vector<double>& weights, double weight_sum, std::vector<double>* values) {
+  if (!(weight_sum > 0.0)) return;
+  const double mean =
+      DeterministicSum(values->size(), [&](size_t m) { return weights[m] * (*values)[m]; }) / weight_sum;
+  tbb::parallel_for(size_t{0}, values->size(), [&](size_t m) { (*values)[m] -= mean; });
+}
+
 // 1D integrals of hats of unit spacing at offset o in {-1, 0, 1}:
 // mass  integral phi_0 phi_o, stiffness integral phi_0' phi_o'.
 double Mass1(int o) {
@@ -487,26 +500,13 @@ Solution SolveDegree1(const Octree& tree,
     };
 
     // r = b - A coarse, the right-hand side of the correction. The
-    // screening pulls f at the samples towards a common value t, not towards
-    // 0: with the Dirichlet boundary (f = 0 on the cube) the additive
-    // constant that KH13's free boundary leaves open is fixed, and 0 is the
-    // value far outside, so pulling the samples there would flatten the
-    // jump across the surface and shift the surface off the samples. t is
-    // the screening-weighted mean of the coarser solution at this depth's
-    // sample centroids (the iso-value as estimated so far, summed in node
-    // order): the screening then evens f out over the samples without
-    // moving its level, which suits closed objects (level near -1/2, as
-    // PoissonRecon's Dirichlet mode targets 1/2 of its 0/1 indicator) and
-    // open scenes (whose level is far from -1/2) alike.
+    // screening evens f out over the samples about its own weighted mean
+    // there (the free level t of the energy), for the coarser solution here
+    // and for the search directions in the product below.
     std::vector<double> coarse_at_nodes;
     node_values(coarse, &coarse_at_nodes);
-    double weight_sum = 0.0, weighted_value = 0.0;
-    for (size_t m = 0; m < coarse_at_nodes.size(); ++m) {
-      weight_sum += screen_weight[m];
-      weighted_value += screen_weight[m] * coarse_at_nodes[m];
-    }
-    const double target = weight_sum > 0.0 ? weighted_value / weight_sum : 0.0;
-    for (double& v : coarse_at_nodes) v -= target;
+    const double weight_sum = DeterministicSum(screen_weight.size(), [&](size_t m) { return screen_weight[m]; });
+    SubtractWeightedMean(screen_weight, weight_sum, &coarse_at_nodes);
     std::vector<double> r(na), diagonal(na);
     tbb::parallel_for(size_t{0}, na, [&](size_t a) {
       double b = constraints[d][active[a]];
@@ -530,6 +530,7 @@ Solution SolveDegree1(const Octree& tree,
     std::vector<double> z(na), ap(na), p_at_nodes;
     auto multiply = [&](const std::vector<double>& in, std::vector<double>* out) {
       node_values(in, &p_at_nodes);
+      SubtractWeightedMean(screen_weight, weight_sum, &p_at_nodes);
       tbb::parallel_for(
           size_t{0}, na, [&](size_t a) { (*out)[a] = stiffness_term(a, in) + screen_term(a, p_at_nodes); });
     };
@@ -1057,8 +1058,8 @@ Solution SolveDegree2(const Octree& tree,
     held_begin.push_back(static_cast<uint32_t>(by_node.size()));
     const size_t num_screened = screening ? held.size() : 0;
 
-    // f_{<d} at the screened centroids, and the screening target (the
-    // screening-weighted mean of it, see the degree-1 solve).
+    // f_{<d} at the screened centroids, less its weighted mean (the free
+    // level, see SubtractWeightedMean).
     std::vector<double> coarse_at(num_screened, 0.0);
     tbb::parallel_for(size_t{0}, num_screened, [&](size_t m) {
       const auto phi = screen_phi(m);
@@ -1068,18 +1069,13 @@ Solution SolveDegree2(const Octree& tree,
       });
       coarse_at[m] = v;
     });
-    double weight_sum = 0.0, weighted_value = 0.0;
-    for (size_t m = 0; m < num_screened; ++m) {
-      weight_sum += screen_weight[m];
-      weighted_value += screen_weight[m] * coarse_at[m];
-    }
-    const double target = weight_sum > 0.0 ? weighted_value / weight_sum : 0.0;
-    for (double& v : coarse_at) v -= target;
+    const double weight_sum = DeterministicSum(num_screened, [&](size_t m) { return screen_weight[m]; });
+    SubtractWeightedMean(screen_weight, weight_sum, &coarse_at);
 
     // (K + S) applied to `in` (extended positions; the coarse solution, or
     // a search direction that is zero off the unknowns) at the unknowns,
     // gathered per sibling group from the 6 x 6 x 6 positions around it.
-    // at_screened: `in` at the screened centroids (minus the target).
+    // at_screened: `in` at the screened centroids (less their weighted mean).
     auto apply = [&](const std::vector<double>& in,
                      size_t in_size,
                      const std::vector<double>& at_screened,
@@ -1177,6 +1173,7 @@ Solution SolveDegree2(const Octree& tree,
         });
         p_at[m] = v;
       });
+      SubtractWeightedMean(screen_weight, weight_sum, &p_at);
       apply(in, num_nodes, p_at, out);
     };
     const double b_norm = std::sqrt(DeterministicSum(num_nodes, [&](size_t n) { return r[n] * r[n]; }));

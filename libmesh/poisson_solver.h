@@ -44,7 +44,8 @@
 //
 // Energy (Kazhdan & Hoppe, "Screened Poisson Surface Reconstruction", ToG
 // 2013, eq. 4):
-//   E(f) = integral |grad f - V|^2 + alpha * sum_s a_s (f(p_s) - t)^2
+//   E(f, t) = integral |grad f - V|^2 + alpha * sum_s a_s (f(p_s) - t)^2,
+// minimized over f and the level t,
 // with V the normal field splatted into the hats of each sample's depth
 // (Kazhdan, Bolitho & Hoppe 2006, sec. 4.2), a_s the surface area sample s
 // stands for (times samples_per_node, see SolverOptions::samples_per_node)
@@ -55,14 +56,23 @@
 // (with A / N each, on fused.ply f at the sparse samples sat below the
 // dense ones' level and the surface bulged 0.5-1.8 m in front of the data:
 // mesh->GT near the data at depth 10 0.229 -> 0.184 m, GT->mesh 0.60 ->
-// 0.37 m; see docs/POISSON.md). (KH13 pull
-// towards 0 with a free additive constant; under the Dirichlet boundary the
-// constant is fixed, so t is estimated at each depth from the coarser
-// solution, see SolveScreenedPoisson). The Galerkin system (K + S) x = div is solved depth
+// 0.37 m; see docs/POISSON.md). KH13 pull towards 0 with a free additive
+// constant (PoissonRecon 8 runs with its default Neumann boundary under
+// `colmap poisson_mesher`, whose log shows no --dirichlet); under the Dirichlet
+// boundary here (f = 0 on the cube) the constant is fixed, and the level t
+// is the free unknown instead: the minimum over t is the weighted mean of f
+// at the samples, so the screening term is alpha times the a-weighted
+// variance of f there (the iso-value is that mean too). A level fixed
+// from the coarser solution (until 2026-12-15 night) pulled f towards a
+// value the finer depths do not have at the surface, which moved the
+// surface off the samples by an amount that depends on the normal's
+// direction to the grid (see docs/POISSON.md). The Galerkin system is solved depth
 // by depth from coarse to fine (a cascadic multigrid: one block
 // Gauss-Seidel sweep over depths, preconditioned conjugate gradients inside
 // each depth), the right-hand side at depth d having the coarser solution's
-// stiffness and screening terms subtracted. As in KH13 sec. 4.3 the
+// stiffness and screening terms subtracted; with t eliminated, the
+// screening at a depth acts on f less its weighted mean at that depth's
+// sample centroids. As in KH13 sec. 4.3 the
 // screening weight at depth d is scaled by 2^d so that its ratio to the
 // stiffness (which scales with the cell size) is the same at every depth.
 #pragma once

@@ -211,12 +211,11 @@ TEST_P(PoissonDegreeTest, ScreeningPullsTheSurfaceOntoTheSamples) {
 }
 
 // The surface of a noisy sphere is not pushed inwards or outwards, whatever
-// the screening: the iso-value (the mean of f over the samples)
-// and the screening target (the level the coarser solution has at the
-// samples) put the surface at the samples' level, so the radial error is
-// spread around zero. A wrong target or iso-value moves the whole surface:
-// a screening target of 0 instead put kitten's iso-value at -0.06 (see
-// docs/POISSON.md). SphereIsAccurateWatertightAndManifold bounds only the
+// the screening: the iso-value and the screening's free level (both the
+// mean of f over the samples) put the surface at the samples' level, so the
+// radial error is spread around zero. A wrong level or iso-value moves the
+// whole surface: a screening target of 0 instead put kitten's iso-value at
+// -0.06 (see docs/POISSON.md). SphereIsAccurateWatertightAndManifold bounds only the
 // mean |error| (0.2 h) and the volume (±0.05, a bias of ~0.23 h).
 TEST_P(PoissonDegreeTest, NoisySphereHasNoRadialBiasAtAnyScreening) {
   const PointCloud cloud = SampleSphere(20000, 0.002, 5);
@@ -615,6 +614,47 @@ TEST(PoissonTest, QuadraticBasisLowersTheNoiseFreeError) {
   EXPECT_LT(quadratic.mean, 0.0085 * h);
   EXPECT_GT(linear.mean, 0.0085 * h);
   EXPECT_LT(quadratic.mean, 0.75 * linear.mean);
+}
+
+// The screening's level is free (poisson_solver.h): with a level fixed from
+// the coarser solution (-0.43 at depth 7 here, where the finer solution
+// crosses at -0.53) the screening pulled f towards a value it does not have
+// at the surface, and the surface moved off the samples by an amount that
+// depends on how the normal lies to the grid: outwards where it is along
+// an axis, inwards where it is diagonal.
+TEST(PoissonTest, ScreenedSurfaceOffsetDoesNotDependOnTheNormalsDirection) {
+  const PointCloud cloud = SampleSphere(100000, 0.0, 21);
+  PoissonOptions options;
+  options.depth = 7;
+  // Cells of h = 2.2 / 128 = 0.0172 at depth 7.
+  const double h = 2.2 / 128;
+  const Mesh mesh = ReconstructPoisson(cloud, options, nullptr);
+  ExpectWatertightManifold(mesh);
+  // Signed radial error of the vertices whose normal is within ~18 degrees
+  // of an axis (largest component of the unit position >= 0.95) and of those
+  // near a diagonal (<= 0.65; 1 / sqrt(3) = 0.577 is the body diagonal).
+  double axis_sum = 0.0, diagonal_sum = 0.0;
+  int axis_count = 0, diagonal_count = 0;
+  for (const Vec3f& v : mesh.positions) {
+    const Eigen::Vector3d p = v.cast<double>();
+    const double r = p.norm();
+    const double largest = p.cwiseAbs().maxCoeff() / r;
+    if (largest >= 0.95) {
+      axis_sum += r - 1.0;
+      ++axis_count;
+    } else if (largest <= 0.65) {
+      diagonal_sum += r - 1.0;
+      ++diagonal_count;
+    }
+  }
+  ASSERT_GT(axis_count, 1000);
+  ASSERT_GT(diagonal_count, 1000);
+  const double axis = axis_sum / axis_count / h, diagonal = diagonal_sum / diagonal_count / h;
+  // Measured: along an axis -0.0011 h, diagonal +0.0013 h; with the level
+  // fixed from the coarser solution +0.0089 h and -0.0030 h.
+  EXPECT_LT(std::abs(axis - diagonal), 0.005) << "axis " << axis << " h, diagonal " << diagonal << " h";
+  EXPECT_LT(std::abs(axis), 0.004);
+  EXPECT_LT(std::abs(diagonal), 0.004);
 }
 
 // n samples on a sphere of radius 0.3 in the unit cube, splatted at depth 7
