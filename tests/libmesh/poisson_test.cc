@@ -71,7 +71,7 @@ TEST_P(PoissonDegreeTest, SphereIsAccurateWatertightAndManifold) {
   // Depth 7 over the bounding cube of side 2.2 (scale 1.1): cells of
   // h = 0.0172. With noise sigma = 0.002 (0.12 h) the surface is expected
   // within a fraction of a cell: mean < 0.2 h, 95th percentile < 0.5 h
-  // (measured 0.042 h and 0.10 h).
+  // (measured 0.043 h and 0.11 h; degree 2 0.035 h and 0.089 h).
   const double h = 2.2 / 128;
   const ErrorStats e = VertexErrors(mesh, SphereDistance);
   EXPECT_LT(e.mean, 0.2 * h);
@@ -91,7 +91,8 @@ TEST_P(PoissonDegreeTest, TorusIsAccurateWatertightAndManifold) {
   PoissonReport report;
   const Mesh mesh = ReconstructPoisson(cloud, options, &report);
   // Bounding cube side 1.1 * 2.7: cells of h = 0.0232 at depth 7; bounds
-  // as for the sphere (measured 0.025 h and 0.063 h).
+  // as for the sphere (measured 0.024 h and 0.059 h; degree 2 0.019 h and
+  // 0.046 h).
   const double h = 1.1 * 2.7 / 128;
   const ErrorStats e = VertexErrors(mesh, [](const Vec3f& p) { return TorusDistance(p, 1.0, 0.35); });
   EXPECT_LT(e.mean, 0.2 * h);
@@ -108,7 +109,8 @@ TEST_P(PoissonDegreeTest, BoxIsAccurateWatertightAndManifold) {
   const Mesh mesh = ReconstructPoisson(cloud, options, &report);
   // Cells of h = 2.2 / 128 = 0.0172. Poisson rounds the 12 sharp edges
   // over about a cell, so the bounds are looser than for smooth shapes:
-  // mean < 0.3 h, 95th percentile < 0.8 h (measured 0.058 h and 0.15 h).
+  // mean < 0.3 h, 95th percentile < 0.8 h (measured 0.059 h and 0.17 h;
+  // degree 2 0.061 h and 0.16 h).
   const double h = 2.2 / 128;
   const ErrorStats e = VertexErrors(mesh, BoxDistance);
   EXPECT_LT(e.mean, 0.3 * h);
@@ -195,18 +197,18 @@ TEST_P(PoissonDegreeTest, ScreeningPullsTheSurfaceOntoTheSamples) {
   const Mesh mesh = ReconstructPoisson(cloud, options, nullptr);
   const double strong = MeanSampleToMeshDistance(cloud, mesh, 10);
   ExpectWatertightManifold(mesh);
-  // Measured mean sample-to-mesh distances: unscreened 0.0215 h, point_weight
-  // 1 0.0161 h (0.75 x unscreened), point_weight 4 0.0152 h (0.94 x
-  // point_weight 1). The bounds leave a margin for rounding but fail if the
+  // Measured mean sample-to-mesh distances: unscreened 0.0208 h, point_weight
+  // 1 0.0157 h (0.75 x unscreened), point_weight 4 0.0144 h (0.92 x
+  // point_weight 1); degree 2 0.0211 h, 0.0156 h and 0.0145 h. The bounds
+  // leave a margin for rounding but fail if the
   // screening is much weaker than now (e.g. without its 2^d depth scaling,
   // point_weight 4 at depth 6 acts like 4 / 64 and lands near the
-  // unscreened distance) or does not grow with point_weight.
-  // Degree 2 is further from the samples unscreened (0.0224 h): measured
-  // 0.87 x and 0.81 x unscreened at point_weight 1 and 4, 0.0182 h.
-  const bool quadratic = GetParam() == 2;
-  EXPECT_LT(weak, (quadratic ? 0.99 : 0.9) * unscreened);
+  // unscreened distance) or does not grow with point_weight. (With the
+  // screening's level fixed from the coarser solution, degree 2 reached
+  // only 0.87 x and 0.81 x unscreened, and had bounds of its own.)
+  EXPECT_LT(weak, 0.9 * unscreened);
   EXPECT_LT(strong, 0.97 * weak);
-  EXPECT_LT(strong, (quadratic ? 0.95 : 0.8) * unscreened);
+  EXPECT_LT(strong, 0.8 * unscreened);
   EXPECT_LT(strong, 0.025 * h);
 }
 
@@ -236,10 +238,11 @@ TEST_P(PoissonDegreeTest, NoisySphereHasNoRadialBiasAtAnyScreening) {
     }
     const double n = static_cast<double>(mesh.NumVertices());
     ASSERT_GT(n, 1000.0);
-    // Measured signed mean / mean |error| over ~61 k vertices: 0.0047 h /
-    // 0.037 h (point_weight 0), 0.0021 h / 0.044 h (1), 0.0049 h / 0.060 h
-    // (4); degree 2 0.0039 h / 0.032 h, 0.0026 h / 0.037 h, 0.0113 h /
-    // 0.050 h. An iso-value off by 2 % (0.01 of the unit jump) gives
+    // Measured signed mean / mean |error| over ~62 k vertices: 0.0012 h /
+    // 0.033 h (point_weight 0), 0.0015 h / 0.043 h (1), 0.0018 h / 0.058 h
+    // (4); degree 2 -0.0004 h / 0.026 h, 0.0000 h / 0.035 h, 0.0002 h /
+    // 0.046 h (0.0113 h / 0.050 h at 4 with the screening's level fixed
+    // from the coarser solution). An iso-value off by 2 % (0.01 of the unit jump) gives
     // -0.022 h to -0.033 h here and fails both bounds, while the sphere test
     // above still passes.
     EXPECT_LT(std::abs(signed_sum / n), 0.015 * h);
@@ -290,7 +293,7 @@ TEST_P(PoissonDegreeTest, UnevenSamplingRefinesOnlyWhereTheSamplesAre) {
   ASSERT_GT(cap_edges, 0u);
   ASSERT_GT(rest_edges, 0u);
   // Extracted at each leaf's depth, the sparse part's edges are several
-  // times longer (measured 3.7x; depths 5-6 against 8); on one uniform
+  // times longer (measured 4.6x; depths 5-6 against 8); on one uniform
   // grid they would be as long as the cap's.
   EXPECT_GT((rest_length / rest_edges) / (cap_length / cap_edges), 2.5);
   // Accuracy at the cap's resolution there (h8 = 2.2 / 256) and at the
@@ -306,8 +309,8 @@ TEST_P(PoissonDegreeTest, UnevenSamplingRefinesOnlyWhereTheSamplesAre) {
       ++rest_vertices;
     }
   }
-  // Measured: degree 1 0.018 h8 and 0.015 h5, degree 2 0.024 h8 and
-  // 0.014 h5. (Degree 2's sparse part was at 0.23 h5 while the screening
+  // Measured: degree 1 0.016 h8 and 0.016 h5, degree 2 0.011 h8 and
+  // 0.010 h5. (Degree 2's sparse part was at 0.23 h5 while the screening
   // weighed every sample the same and the iso-value followed the dense
   // cap; weighted by the samples' areas it screens both parts alike.)
   EXPECT_LT(cap_error / cap_vertices, 0.2 * 2.2 / 256);
@@ -593,7 +596,7 @@ TEST(PoissonTest, OptionsCheckNamesTheField) {
 
 // Degree 2 lowers the discretization floor: on a noise-free sphere the
 // degree-1 (trilinear) surface deviates by where it crosses each cell, the
-// quadratic one far less (the 300 k sphere at depth 8: 1.02e-4 vs 5.4e-5,
+// quadratic one far less (the 300 k sphere at depth 8: 9.8e-5 vs 5.0e-5,
 // colmap's degree-2 PoissonRecon 5.1e-5, docs/POISSON.md).
 TEST(PoissonTest, QuadraticBasisLowersTheNoiseFreeError) {
   const PointCloud cloud = SampleSphere(100000, 0.0, 21);
@@ -607,7 +610,7 @@ TEST(PoissonTest, QuadraticBasisLowersTheNoiseFreeError) {
   const Mesh mesh = ReconstructPoisson(cloud, options, nullptr);
   const ErrorStats quadratic = VertexErrors(mesh, SphereDistance);
   ExpectWatertightManifold(mesh);
-  // Measured mean errors: degree 1 0.0109 h, degree 2 0.0067 h; the
+  // Measured mean errors: degree 1 0.0105 h, degree 2 0.0055 h; the
   // bound between them fails if degree 2 loses its edge (a first version
   // whose functions stopped one cell inside the refined band rang around
   // the surface: 0.036 h on a similar sphere).
